@@ -1,0 +1,140 @@
+//! The one grid type for every 2D field of the toolkit (θ maps, heights, masks, images).
+//!
+//! [`Grid<T>`] stores `nx × ny` samples row-major (row `j` is the image row, growing
+//! downwards) with the physical sample spacing `pixel_um` attached, so a field never loses
+//! its scale. Physical coordinates are centred: sample `(i, j)` sits at
+//! `x_um = (i − (nx−1)/2)·pixel_um`, `y_um = (j − (ny−1)/2)·pixel_um`.
+
+use rayon::prelude::*;
+
+/// A dense 2D field with its physical sample spacing in micrometres.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid<T> {
+    nx: usize,
+    ny: usize,
+    pixel_um: f64,
+    data: Vec<T>,
+}
+
+impl<T: Clone + Send + Sync> Grid<T> {
+    /// A grid filled with `value`.
+    pub fn filled(nx: usize, ny: usize, pixel_um: f64, value: T) -> Self {
+        Self {
+            nx,
+            ny,
+            pixel_um,
+            data: vec![value; nx * ny],
+        }
+    }
+
+    /// Wraps row-major `data`; `None` if its length is not `nx·ny`.
+    pub fn from_vec(nx: usize, ny: usize, pixel_um: f64, data: Vec<T>) -> Option<Self> {
+        (data.len() == nx * ny).then_some(Self {
+            nx,
+            ny,
+            pixel_um,
+            data,
+        })
+    }
+
+    /// Evaluates `f(i, j)` at every sample, rows in parallel.
+    pub fn from_fn_par(
+        nx: usize,
+        ny: usize,
+        pixel_um: f64,
+        f: impl Fn(usize, usize) -> T + Sync + Send,
+    ) -> Self {
+        let data: Vec<T> = (0..ny)
+            .into_par_iter()
+            .flat_map_iter(|j| {
+                let f = &f;
+                (0..nx).map(move |i| f(i, j))
+            })
+            .collect();
+        Self {
+            nx,
+            ny,
+            pixel_um,
+            data,
+        }
+    }
+
+    /// Applies `f` to every sample (in parallel), keeping shape and spacing.
+    pub fn map_par<U: Clone + Send + Sync>(&self, f: impl Fn(&T) -> U + Sync + Send) -> Grid<U> {
+        Grid {
+            nx: self.nx,
+            ny: self.ny,
+            pixel_um: self.pixel_um,
+            data: self.data.par_iter().map(f).collect(),
+        }
+    }
+}
+
+impl<T> Grid<T> {
+    /// Number of columns.
+    pub fn nx(&self) -> usize {
+        self.nx
+    }
+    /// Number of rows.
+    pub fn ny(&self) -> usize {
+        self.ny
+    }
+    /// Sample spacing in micrometres (square samples).
+    pub fn pixel_um(&self) -> f64 {
+        self.pixel_um
+    }
+    /// Row-major samples.
+    pub fn data(&self) -> &[T] {
+        &self.data
+    }
+    /// Mutable row-major samples.
+    pub fn data_mut(&mut self) -> &mut [T] {
+        &mut self.data
+    }
+    /// Consumes the grid, returning its samples.
+    pub fn into_data(self) -> Vec<T> {
+        self.data
+    }
+    /// Sample `(i, j)` (column, row).
+    pub fn get(&self, i: usize, j: usize) -> &T {
+        &self.data[j * self.nx + i]
+    }
+    /// Mutable sample `(i, j)`.
+    pub fn get_mut(&mut self, i: usize, j: usize) -> &mut T {
+        &mut self.data[j * self.nx + i]
+    }
+    /// Physical x of column `i`, micrometres from the field centre.
+    pub fn x_um(&self, i: usize) -> f64 {
+        centred(i, self.nx, self.pixel_um)
+    }
+    /// Physical y of row `j`, micrometres from the field centre.
+    pub fn y_um(&self, j: usize) -> f64 {
+        centred(j, self.ny, self.pixel_um)
+    }
+}
+
+/// Centred physical coordinate of index `k` in a line of `n` samples spaced `pixel_um`.
+pub fn centred(k: usize, n: usize, pixel_um: f64) -> f64 {
+    (k as f64 - (n as f64 - 1.0) / 2.0) * pixel_um
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coordinates_are_centred_and_scaled() {
+        let g = Grid::filled(5, 3, 2.0, 0u8);
+        assert_eq!(g.x_um(0), -4.0);
+        assert_eq!(g.x_um(2), 0.0);
+        assert_eq!(g.y_um(2), 2.0);
+    }
+
+    #[test]
+    fn from_fn_par_is_row_major() {
+        let g = Grid::from_fn_par(4, 3, 1.0, |i, j| (i, j));
+        assert_eq!(*g.get(3, 1), (3, 1));
+        assert_eq!(g.data()[4 + 3], (3, 1));
+        assert!(Grid::from_vec(2, 2, 1.0, vec![0; 3]).is_none());
+    }
+}

@@ -1,0 +1,111 @@
+//! The one hue definition of the toolkit, used identically by the renderer's tests,
+//! `gonio-calibrate` and `reconstruct`.
+//!
+//! **Definition.** Hue is the HSV (hexcone) hue, in degrees in [0, 360), of the pixel's
+//! *linear* camera RGB (undo any sRGB encoding first), computed with the `palette`
+//! crate. Red ≈ 0°, yellow 60°, green 120°, blue 240°. Chroma is `max − min` of the
+//! linear channels and brightness is `max`, both in full-scale units (0–1).
+//!
+//! The filter's colours R→B→G→Y→R run *down* the hue circle, so the hue decreases by
+//! 360° every four rings; [`unwrap_delta_deg`] and [`unwrap_sequence_deg`] turn the
+//! wrapped hue into a continuous one.
+
+use palette::{FromColor, Hsv, Srgb};
+
+/// Hue, chroma and brightness of one linear RGB colour.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HueSample {
+    /// HSV hue in degrees, [0, 360); meaningless when `chroma` is 0.
+    pub hue_deg: f64,
+    /// `max − min` of the linear channels.
+    pub chroma: f64,
+    /// `max` of the linear channels.
+    pub brightness: f64,
+}
+
+/// The hue definition applied to linear camera RGB.
+pub fn hue_of(rgb: [f64; 3]) -> HueSample {
+    let hsv: Hsv<palette::encoding::Srgb, f64> = Hsv::from_color(Srgb::new(rgb[0], rgb[1], rgb[2]));
+    let max = rgb[0].max(rgb[1]).max(rgb[2]);
+    let min = rgb[0].min(rgb[1]).min(rgb[2]);
+    HueSample {
+        hue_deg: hsv.hue.into_positive_degrees(),
+        chroma: max - min,
+        brightness: max,
+    }
+}
+
+/// The smallest signed hue change from `from` to `to`, degrees in (−180, 180].
+pub fn unwrap_delta_deg(from: f64, to: f64) -> f64 {
+    let mut d = (to - from) % 360.0;
+    if d > 180.0 {
+        d -= 360.0;
+    } else if d <= -180.0 {
+        d += 360.0;
+    }
+    d
+}
+
+/// Unwraps a hue sequence into a continuous one starting at `hues[0]`.
+pub fn unwrap_sequence_deg(hues: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(hues.len());
+    let mut acc = match hues.first() {
+        Some(&h) => h,
+        None => return out,
+    };
+    out.push(acc);
+    for w in hues.windows(2) {
+        acc += unwrap_delta_deg(w[0], w[1]);
+        out.push(acc);
+    }
+    out
+}
+
+/// Decodes one sRGB-encoded channel (0–1) to linear light.
+pub fn srgb_to_linear(v: f64) -> f64 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Encodes one linear channel (0–1) with the sRGB transfer curve.
+pub fn linear_to_srgb(v: f64) -> f64 {
+    if v <= 0.0031308 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn primaries_have_textbook_hues() {
+        assert!((hue_of([1.0, 0.0, 0.0]).hue_deg - 0.0).abs() < 1e-9);
+        assert!((hue_of([1.0, 1.0, 0.0]).hue_deg - 60.0).abs() < 1e-9);
+        assert!((hue_of([0.0, 1.0, 0.0]).hue_deg - 120.0).abs() < 1e-9);
+        assert!((hue_of([0.0, 0.0, 0.5]).hue_deg - 240.0).abs() < 1e-9);
+        let s = hue_of([0.8, 0.2, 0.4]);
+        assert!((s.chroma - 0.6).abs() < 1e-12 && (s.brightness - 0.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unwrapping_follows_the_short_way() {
+        assert_eq!(unwrap_delta_deg(10.0, 350.0), -20.0);
+        assert_eq!(unwrap_delta_deg(350.0, 10.0), 20.0);
+        let u = unwrap_sequence_deg(&[10.0, 300.0, 200.0, 100.0, 5.0, 270.0]);
+        assert_eq!(u, vec![10.0, -60.0, -160.0, -260.0, -355.0, -450.0]);
+    }
+
+    #[test]
+    fn srgb_round_trip() {
+        for k in 0..=100 {
+            let v = k as f64 / 100.0;
+            assert!((srgb_to_linear(linear_to_srgb(v)) - v).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! Forward renderer: from a ray-angle field θ(x, y) to the camera's RGB image.
+//!
+//! Each pixel's ray lands on the filter at `ρ = f·tanθ` (Eq. 1); the colour is the
+//! filter transmission averaged over the pinhole's blur spot there ([`crate::spot`],
+//! exact to 1e-6 via [`ColourTable`]); rays with θ ≥ 90° or beyond the outer radius are
+//! blocked. The camera model ([`crate::camera`]) then applies exposure, vignetting and
+//! noise. Rows render in parallel; the result does not depend on the thread count.
+
+use crate::camera::CameraConfig;
+use crate::geometry::filter_radius_mm;
+use crate::grid::Grid;
+use crate::hue::linear_to_srgb;
+use crate::spot::{ColourTable, Filter};
+use crate::system::SystemDefinition;
+use rayon::prelude::*;
+
+/// A ready-to-use renderer for one system and camera.
+#[derive(Debug, Clone)]
+pub struct Renderer {
+    filter: Filter,
+    table: ColourTable,
+    focal_length_mm: f64,
+    camera: CameraConfig,
+}
+
+impl Renderer {
+    /// Builds the renderer (tabulates the filter once, ~0.1 s).
+    pub fn new(system: &SystemDefinition, camera: CameraConfig) -> Self {
+        let filter = Filter::from_system(system);
+        let table = ColourTable::new(&filter);
+        Self {
+            filter,
+            table,
+            focal_length_mm: system.imaging_focal_length_mm,
+            camera,
+        }
+    }
+
+    /// The filter model in use.
+    pub fn filter(&self) -> &Filter {
+        &self.filter
+    }
+
+    /// The camera settings in use.
+    pub fn camera(&self) -> &CameraConfig {
+        &self.camera
+    }
+
+    /// The noiseless linear colour transmitted for a ray at `theta_rad`, before exposure.
+    #[inline]
+    pub fn transmitted(&self, theta_rad: f64) -> [f32; 3] {
+        if !theta_rad.is_finite() {
+            return [0.0; 3];
+        }
+        self.table
+            .colour(filter_radius_mm(theta_rad.abs(), self.focal_length_mm))
+    }
+
+    /// Renders a θ field (radians; NaN renders black) to full-scale RGB in [0, 1]
+    /// (sRGB-encoded when the camera says so), reproducibly from `seed`.
+    pub fn render(&self, theta_rad: &Grid<f64>, seed: u64) -> Grid<[f32; 3]> {
+        let (nx, ny) = (theta_rad.nx(), theta_rad.ny());
+        let mut out = Grid::filled(nx, ny, theta_rad.pixel_um(), [0.0f32; 3]);
+        let cx = (nx as f64 - 1.0) / 2.0;
+        let cy = (ny as f64 - 1.0) / 2.0;
+        let corner_sq = (cx * cx + cy * cy).max(1.0);
+        let cam = &self.camera;
+        out.data_mut()
+            .par_chunks_mut(nx.max(1))
+            .enumerate()
+            .for_each(|(j, row)| {
+                let mut rng = CameraConfig::row_rng(seed, j);
+                let dy = j as f64 - cy;
+                let src = &theta_rad.data()[j * nx..(j + 1) * nx];
+                for (i, (px, &th)) in row.iter_mut().zip(src).enumerate() {
+                    let dx = i as f64 - cx;
+                    let gain = cam.exposure * cam.vignette((dx * dx + dy * dy) / corner_sq);
+                    let c = self.transmitted(th);
+                    for ch in 0..3 {
+                        let v = cam.expose(c[ch] as f64 * gain, &mut rng);
+                        px[ch] = if cam.srgb { linear_to_srgb(v) } else { v } as f32;
+                    }
+                }
+            });
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hue::{hue_of, unwrap_delta_deg};
+
+    #[test]
+    fn tilted_plate_renders_uniform_up_to_noise_and_vignetting() {
+        let sys = SystemDefinition::default();
+        let theta = 2.0 * 1.3f64.to_radians();
+        let field = Grid::filled(64, 48, 4.7, theta);
+        let clean = Renderer::new(&sys, CameraConfig { noise: false, vignetting: 0.0, ..Default::default() });
+        let img = clean.render(&field, 1);
+        let first = *img.get(0, 0);
+        assert!(img.data().iter().all(|p| p == &first), "noiseless, no vignetting: uniform");
+        let cam = CameraConfig::default();
+        let noisy = Renderer::new(&sys, cam.clone()).render(&field, 1);
+        let mut worst = 0.0f64;
+        for j in 0..48 {
+            for i in 0..64 {
+                let dx = i as f64 - 31.5;
+                let dy = j as f64 - 23.5;
+                let v = cam.vignette((dx * dx + dy * dy) / (31.5f64.powi(2) + 23.5f64.powi(2)));
+                for ch in 0..3 {
+                    let expect = first[ch] as f64 * v;
+                    let sigma = ((expect * cam.full_well_e + 25.0).sqrt() / cam.full_well_e).max(1e-6);
+                    worst = worst.max((noisy.get(i, j)[ch] as f64 - expect).abs() / sigma);
+                }
+            }
+        }
+        assert!(worst < 6.0, "deviation {worst} sigma");
+        assert_eq!(noisy, Renderer::new(&sys, cam).render(&field, 1), "seeded: reproducible");
+    }
+
+    #[test]
+    fn rays_beyond_the_filter_are_black() {
+        let r = Renderer::new(&SystemDefinition::default(), CameraConfig::default());
+        assert_eq!(r.transmitted(7.0f64.to_radians()), [0.0; 3]);
+        assert_eq!(r.transmitted(f64::NAN), [0.0; 3]);
+        assert_eq!(r.transmitted(2.0), [0.0; 3]);
+    }
+
+    /// The unwrapped hue decreases strictly with θ from the dead zone's end to the end of
+    /// the informative range, for the default filter.
+    #[test]
+    fn unwrapped_hue_is_strictly_monotone_in_theta() {
+        let sys = SystemDefinition::default();
+        let f = Filter::from_system(&sys);
+        let (lo, hi) = f.informative_range_mm();
+        let th_lo = (lo / sys.imaging_focal_length_mm).atan();
+        let th_hi = (hi / sys.imaging_focal_length_mm).atan();
+        eprintln!(
+            "dead zone: theta < {:.4} deg (alpha < {:.4} deg); informative to theta {:.4} deg",
+            th_lo.to_degrees(),
+            th_lo.to_degrees() / 2.0,
+            th_hi.to_degrees()
+        );
+        assert!((th_lo.to_degrees() - 0.1296).abs() < 1e-3);
+        let n = 200_000;
+        let mut prev = hue_of(f.colour_exact(lo + 1e-9)).hue_deg;
+        let mut min_step = f64::INFINITY;
+        for k in 1..=n {
+            let th = th_lo + (th_hi - th_lo) * k as f64 / n as f64;
+            let rho = sys.imaging_focal_length_mm * th.tan() - if k == n { 1e-9 } else { 0.0 };
+            let h = hue_of(f.colour_exact(rho)).hue_deg;
+            let d = unwrap_delta_deg(prev, h);
+            assert!(d < 0.0, "hue not strictly decreasing at theta {} deg: step {d}", th.to_degrees());
+            min_step = min_step.min(-d);
+            prev = h;
+        }
+        assert!(min_step > 0.0);
+    }
+}

@@ -1,0 +1,157 @@
+//! The scene simulator job behind the `simulate` binary: scene file in, rendered image
+//! and exact ground truth out.
+//!
+//! Writes into the output folder: `image.<png|tiff>` (the camera image),
+//! `theta_deg.tiff` (exact reflected-ray angle θ, float32, degrees),
+//! `height_um.tiff` (exact height, float32, micrometres) and `truth.json` (the scene,
+//! the system definition, the camera, seed and the dead zone, for provenance).
+
+use crate::camera::CameraConfig;
+use crate::grid::Grid;
+use crate::imageio::{ImageFormat, ImageIoError, write_f32_tiff, write_rgb};
+use crate::render::Renderer;
+use crate::scene::{Scene, SceneError};
+use crate::system::{SystemDefinition, SystemError};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Why a simulation failed; every variant is a problem with the user's input or output
+/// location (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    /// The system definition is unusable.
+    #[error(transparent)]
+    System(#[from] SystemError),
+    /// The scene is unusable.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// An output could not be written.
+    #[error("cannot write output: {0}")]
+    Output(#[from] ImageIoError),
+    /// The output folder could not be created.
+    #[error("cannot create output folder {path}: {source}")]
+    OutDir {
+        /// The folder.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// A validated simulation request.
+#[derive(Debug, Clone)]
+pub struct SimulateConfig {
+    /// The scene.
+    pub scene: Scene,
+    /// The optical system.
+    pub system: SystemDefinition,
+    /// Output folder (created if missing).
+    pub out_dir: PathBuf,
+    /// Encoding of the rendered image.
+    pub format: ImageFormat,
+    /// Noise seed overriding the scene's.
+    pub seed: Option<u64>,
+    /// Force the noiseless expected image.
+    pub noiseless: bool,
+}
+
+/// What a simulation produced.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SimulateReport {
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Frame width and height, pixels.
+    pub size_px: [usize; 2],
+    /// Peak |height|, µm.
+    pub max_abs_height_um: f64,
+    /// Largest θ, degrees.
+    pub max_theta_deg: f64,
+    /// θ below which the colour cannot change (central dead zone), degrees.
+    pub dead_zone_theta_deg: f64,
+    /// Seconds spent rendering (excluding file output).
+    pub render_s: f64,
+}
+
+impl SimulateConfig {
+    /// Loads the scene and (optionally) a system definition from files.
+    pub fn from_files(
+        scene: &Path,
+        system: Option<&Path>,
+        out_dir: PathBuf,
+        format: ImageFormat,
+    ) -> Result<Self, SimulateError> {
+        let system = match system {
+            Some(p) => SystemDefinition::load(p)?,
+            None => SystemDefinition::default(),
+        };
+        Ok(Self {
+            scene: Scene::load(scene)?,
+            system,
+            out_dir,
+            format,
+            seed: None,
+            noiseless: false,
+        })
+    }
+
+    /// Renders the scene and writes every output.
+    pub fn run(&self) -> Result<SimulateReport, SimulateError> {
+        std::fs::create_dir_all(&self.out_dir).map_err(|source| SimulateError::OutDir {
+            path: self.out_dir.display().to_string(),
+            source,
+        })?;
+        let t0 = Instant::now();
+        let fields = self.scene.fields(self.system.pixel_um)?;
+        let mut camera = self.scene.camera.clone().unwrap_or_default();
+        if self.noiseless {
+            camera.noise = false;
+        }
+        let seed = self.seed.unwrap_or(self.scene.seed);
+        let renderer = Renderer::new(&self.system, camera.clone());
+        let image = renderer.render(&fields.theta_rad, seed);
+        let render_s = t0.elapsed().as_secs_f64();
+
+        let mut files = Vec::new();
+        let img_path = self.out_dir.join(format!("image.{}", self.format.extension()));
+        write_rgb(&img_path, &image, self.format)?;
+        files.push(img_path);
+        let theta_deg: Grid<f32> = fields.theta_rad.map_par(|t| t.to_degrees() as f32);
+        let height: Grid<f32> = fields.height_um.map_par(|h| *h as f32);
+        for (name, g) in [("theta_deg.tiff", &theta_deg), ("height_um.tiff", &height)] {
+            let p = self.out_dir.join(name);
+            write_f32_tiff(&p, g)?;
+            files.push(p);
+        }
+        let (lo, _) = renderer.filter().informative_range_mm();
+        let dead_zone_theta_deg = (lo / self.system.imaging_focal_length_mm).atan().to_degrees();
+        let report = SimulateReport {
+            files: files.clone(),
+            size_px: [fields.theta_rad.nx(), fields.theta_rad.ny()],
+            max_abs_height_um: fields.height_um.data().iter().fold(0.0, |m, h| m.max(h.abs())),
+            max_theta_deg: theta_deg.data().iter().fold(0.0, |m, &t| m.max(t as f64)),
+            dead_zone_theta_deg,
+            render_s,
+        };
+        let truth = serde_json::json!({
+            "scene": self.scene,
+            "system": self.system,
+            "camera": camera,
+            "seed": seed,
+            "report": report,
+        });
+        let truth_path = self.out_dir.join("truth.json");
+        std::fs::write(&truth_path, serde_json::to_string_pretty(&truth).unwrap_or_default())
+            .map_err(|source| SimulateError::OutDir {
+                path: truth_path.display().to_string(),
+                source,
+            })?;
+        let mut report = report;
+        report.files.push(truth_path);
+        Ok(report)
+    }
+}
+
+/// The default camera, for callers that want to show it.
+pub fn default_camera() -> CameraConfig {
+    CameraConfig::default()
+}
