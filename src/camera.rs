@@ -125,21 +125,33 @@ mod tests {
             let xs: Vec<f64> = (0..n).map(|_| cam.expose(value, &mut rng)).collect();
             let mean = xs.iter().sum::<f64>() / n as f64;
             let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
-            let expect = (value * cam.full_well_e + cam.read_noise_e.powi(2))
-                / cam.full_well_e.powi(2);
+            let expect =
+                (value * cam.full_well_e + cam.read_noise_e.powi(2)) / cam.full_well_e.powi(2);
             assert!((mean - value).abs() < 4.0 * (expect / n as f64).sqrt());
-            assert!((var / expect - 1.0).abs() < 0.05, "{value}: {var} vs {expect}");
+            assert!(
+                (var / expect - 1.0).abs() < 0.05,
+                "{value}: {var} vs {expect}"
+            );
         }
     }
 
     #[test]
     fn streams_are_reproducible_and_distinct() {
         let cam = CameraConfig::default();
-        let a: Vec<f64> = (0..5).map(|_| cam.expose(0.3, &mut CameraConfig::row_rng(9, 4))).collect();
+        let a: Vec<f64> = (0..5)
+            .map(|_| cam.expose(0.3, &mut CameraConfig::row_rng(9, 4)))
+            .collect();
         let mut r1 = CameraConfig::row_rng(9, 4);
         let mut r2 = CameraConfig::row_rng(9, 5);
         assert_eq!(cam.expose(0.3, &mut r1), a[0]);
         assert_ne!(cam.expose(0.3, &mut r2), a[0]);
-        assert!(CameraConfig { vignetting: 1.5, ..Default::default() }.validate().is_err());
+        assert!(
+            CameraConfig {
+                vignetting: 1.5,
+                ..Default::default()
+            }
+            .validate()
+            .is_err()
+        );
     }
 }

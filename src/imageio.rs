@@ -87,12 +87,17 @@ pub fn write_f32_tiff(path: &Path, grid: &Grid<f32>) -> Result<(), ImageIoError>
 /// `pixel_um=` description when present, else it is NaN (the caller supplies one).
 pub fn read_f32_tiff(path: &Path) -> Result<Grid<f32>, ImageIoError> {
     let file = File::open(path).map_err(|e| io_err(path, e))?;
-    let mut dec = tiff::decoder::Decoder::new(BufReader::new(file)).map_err(|e| fmt_err(path, e))?;
+    let mut dec =
+        tiff::decoder::Decoder::new(BufReader::new(file)).map_err(|e| fmt_err(path, e))?;
     let (w, h) = dec.dimensions().map_err(|e| fmt_err(path, e))?;
     let pixel_um = dec
         .get_tag_ascii_string(Tag::ImageDescription)
         .ok()
-        .and_then(|d| d.trim().strip_prefix("pixel_um=").and_then(|v| v.parse().ok()))
+        .and_then(|d| {
+            d.trim()
+                .strip_prefix("pixel_um=")
+                .and_then(|v| v.parse().ok())
+        })
         .unwrap_or(f64::NAN);
     let data: Vec<f32> = match dec.read_image().map_err(|e| fmt_err(path, e))? {
         tiff::decoder::DecodingResult::F32(v) => v,
@@ -113,7 +118,11 @@ fn to_u16(v: f32) -> u16 {
 }
 
 /// Writes a full-scale RGB image in the given format.
-pub fn write_rgb(path: &Path, img: &Grid<[f32; 3]>, format: ImageFormat) -> Result<(), ImageIoError> {
+pub fn write_rgb(
+    path: &Path,
+    img: &Grid<[f32; 3]>,
+    format: ImageFormat,
+) -> Result<(), ImageIoError> {
     let (w, h) = (img.nx() as u32, img.ny() as u32);
     let result = match format {
         ImageFormat::Png8 => {

@@ -96,10 +96,20 @@ mod tests {
         let sys = SystemDefinition::default();
         let theta = 2.0 * 1.3f64.to_radians();
         let field = Grid::filled(64, 48, 4.7, theta);
-        let clean = Renderer::new(&sys, CameraConfig { noise: false, vignetting: 0.0, ..Default::default() });
+        let clean = Renderer::new(
+            &sys,
+            CameraConfig {
+                noise: false,
+                vignetting: 0.0,
+                ..Default::default()
+            },
+        );
         let img = clean.render(&field, 1);
         let first = *img.get(0, 0);
-        assert!(img.data().iter().all(|p| p == &first), "noiseless, no vignetting: uniform");
+        assert!(
+            img.data().iter().all(|p| p == &first),
+            "noiseless, no vignetting: uniform"
+        );
         let cam = CameraConfig::default();
         let noisy = Renderer::new(&sys, cam.clone()).render(&field, 1);
         let mut worst = 0.0f64;
@@ -108,15 +118,20 @@ mod tests {
                 let dx = i as f64 - 31.5;
                 let dy = j as f64 - 23.5;
                 let v = cam.vignette((dx * dx + dy * dy) / (31.5f64.powi(2) + 23.5f64.powi(2)));
-                for ch in 0..3 {
-                    let expect = first[ch] as f64 * v;
-                    let sigma = ((expect * cam.full_well_e + 25.0).sqrt() / cam.full_well_e).max(1e-6);
-                    worst = worst.max((noisy.get(i, j)[ch] as f64 - expect).abs() / sigma);
+                for (&got, &clean) in noisy.get(i, j).iter().zip(&first) {
+                    let expect = clean as f64 * v;
+                    let sigma =
+                        ((expect * cam.full_well_e + 25.0).sqrt() / cam.full_well_e).max(1e-6);
+                    worst = worst.max((got as f64 - expect).abs() / sigma);
                 }
             }
         }
         assert!(worst < 6.0, "deviation {worst} sigma");
-        assert_eq!(noisy, Renderer::new(&sys, cam).render(&field, 1), "seeded: reproducible");
+        assert_eq!(
+            noisy,
+            Renderer::new(&sys, cam).render(&field, 1),
+            "seeded: reproducible"
+        );
     }
 
     #[test]
@@ -151,7 +166,11 @@ mod tests {
             let rho = sys.imaging_focal_length_mm * th.tan() - if k == n { 1e-9 } else { 0.0 };
             let h = hue_of(f.colour_exact(rho)).hue_deg;
             let d = unwrap_delta_deg(prev, h);
-            assert!(d < 0.0, "hue not strictly decreasing at theta {} deg: step {d}", th.to_degrees());
+            assert!(
+                d < 0.0,
+                "hue not strictly decreasing at theta {} deg: step {d}",
+                th.to_degrees()
+            );
             min_step = min_step.min(-d);
             prev = h;
         }

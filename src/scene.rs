@@ -219,10 +219,10 @@ impl Scene {
         })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         for f in &mut scene.features {
-            if let Feature::Tiff { path: p, .. } = f {
-                if p.is_relative() {
-                    *p = dir.join(&*p);
-                }
+            if let Feature::Tiff { path: p, .. } = f
+                && p.is_relative()
+            {
+                *p = dir.join(&*p);
             }
         }
         scene.validate()?;
@@ -232,7 +232,10 @@ impl Scene {
     /// Checks sizes and feature parameters, naming the first bad field.
     pub fn validate(&self) -> Result<(), SceneError> {
         if self.width_px == 0 || self.height_px == 0 {
-            return Err(invalid("width_px/height_px".into(), "must both be at least 1"));
+            return Err(invalid(
+                "width_px/height_px".into(),
+                "must both be at least 1",
+            ));
         }
         let px = self.width_px.saturating_mul(self.height_px);
         if px > MAX_SCENE_PIXELS {
@@ -245,31 +248,86 @@ impl Scene {
             need("pixel_um".into(), p, p > 0.0, "positive")?;
         }
         if let Some(c) = &self.camera {
-            c.validate().map_err(|e| invalid(format!("camera.{}", e.field), e.msg))?;
+            c.validate()
+                .map_err(|e| invalid(format!("camera.{}", e.field), e.msg))?;
         }
         for (k, f) in self.features.iter().enumerate() {
             let at = |name: &str| format!("features[{k}].{name}");
             match f {
-                Feature::Trig { alpha0_deg, r0_mm, .. } => {
-                    need(at("alpha0_deg"), *alpha0_deg, *alpha0_deg > 0.0 && *alpha0_deg < 45.0, "in (0, 45)")?;
+                Feature::Trig {
+                    alpha0_deg, r0_mm, ..
+                } => {
+                    need(
+                        at("alpha0_deg"),
+                        *alpha0_deg,
+                        *alpha0_deg > 0.0 && *alpha0_deg < 45.0,
+                        "in (0, 45)",
+                    )?;
                     need(at("r0_mm"), *r0_mm, *r0_mm > 0.0, "positive")?;
                 }
-                Feature::Gaussian { height_um, sigma_um, .. } => {
-                    need(at("height_um"), *height_um, *height_um >= 0.0, "non-negative")?;
+                Feature::Gaussian {
+                    height_um,
+                    sigma_um,
+                    ..
+                } => {
+                    need(
+                        at("height_um"),
+                        *height_um,
+                        *height_um >= 0.0,
+                        "non-negative",
+                    )?;
                     need(at("sigma_um"), *sigma_um, *sigma_um > 0.0, "positive")?;
                 }
-                Feature::Cap { contact_angle_deg, base_radius_um, .. } => {
-                    need(at("contact_angle_deg"), *contact_angle_deg, *contact_angle_deg > 0.0 && *contact_angle_deg < 45.0, "in (0, 45)")?;
-                    need(at("base_radius_um"), *base_radius_um, *base_radius_um > 0.0, "positive")?;
+                Feature::Cap {
+                    contact_angle_deg,
+                    base_radius_um,
+                    ..
+                } => {
+                    need(
+                        at("contact_angle_deg"),
+                        *contact_angle_deg,
+                        *contact_angle_deg > 0.0 && *contact_angle_deg < 45.0,
+                        "in (0, 45)",
+                    )?;
+                    need(
+                        at("base_radius_um"),
+                        *base_radius_um,
+                        *base_radius_um > 0.0,
+                        "positive",
+                    )?;
                 }
-                Feature::Bead { height_um, sigma_um, length_um, angle_deg, .. } => {
-                    need(at("height_um"), *height_um, *height_um >= 0.0, "non-negative")?;
+                Feature::Bead {
+                    height_um,
+                    sigma_um,
+                    length_um,
+                    angle_deg,
+                    ..
+                } => {
+                    need(
+                        at("height_um"),
+                        *height_um,
+                        *height_um >= 0.0,
+                        "non-negative",
+                    )?;
                     need(at("sigma_um"), *sigma_um, *sigma_um > 0.0, "positive")?;
-                    need(at("length_um"), *length_um, *length_um >= 0.0, "non-negative")?;
+                    need(
+                        at("length_um"),
+                        *length_um,
+                        *length_um >= 0.0,
+                        "non-negative",
+                    )?;
                     need(at("angle_deg"), *angle_deg, true, "finite")?;
                 }
-                Feature::Tilt { alpha_deg, azimuth_deg } => {
-                    need(at("alpha_deg"), *alpha_deg, alpha_deg.abs() < 45.0, "in (-45, 45)")?;
+                Feature::Tilt {
+                    alpha_deg,
+                    azimuth_deg,
+                } => {
+                    need(
+                        at("alpha_deg"),
+                        *alpha_deg,
+                        alpha_deg.abs() < 45.0,
+                        "in (-45, 45)",
+                    )?;
                     need(at("azimuth_deg"), *azimuth_deg, true, "finite")?;
                 }
                 Feature::Tiff { scale, .. } => need(at("scale"), *scale, true, "finite")?,
@@ -296,7 +354,10 @@ impl Scene {
             .filter(|f| !matches!(f, Feature::Tiff { .. }))
             .collect();
         let mut hg = Grid::from_fn_par(nx, ny, pixel, |i, j| {
-            let (x, y) = (crate::grid::centred(i, nx, pixel), crate::grid::centred(j, ny, pixel));
+            let (x, y) = (
+                crate::grid::centred(i, nx, pixel),
+                crate::grid::centred(j, ny, pixel),
+            );
             let mut acc = [0.0; 3];
             for f in &analytic {
                 let v = eval_feature(f, x, y);
@@ -328,7 +389,11 @@ fn add_layer(hg: &mut Grid<[f64; 3]>, layer: &Grid<f32>, scale: f64, pixel: f64)
     let (nx, ny) = (layer.nx(), layer.ny());
     let at = |i: usize, j: usize| *layer.get(i, j) as f64 * scale;
     let diff = |lo: f64, hi: f64, span: usize| {
-        if span == 0 { 0.0 } else { (hi - lo) / (span as f64 * pixel) }
+        if span == 0 {
+            0.0
+        } else {
+            (hi - lo) / (span as f64 * pixel)
+        }
     };
     for j in 0..ny {
         for i in 0..nx {
@@ -348,27 +413,52 @@ pub fn eval_feature(f: &Feature, x: f64, y: f64) -> [f64; 3] {
     let radial = |c: &[f64; 2], s: Polarity, h: f64, dh_drho: f64, rho: f64| {
         let s = s.sign();
         if rho > 0.0 {
-            [s * h, s * dh_drho * (x - c[0]) / rho, s * dh_drho * (y - c[1]) / rho]
+            [
+                s * h,
+                s * dh_drho * (x - c[0]) / rho,
+                s * dh_drho * (y - c[1]) / rho,
+            ]
         } else {
             [s * h, 0.0, 0.0]
         }
     };
     match f {
-        Feature::Trig { alpha0_deg, r0_mm, center_um: c, polarity } => {
+        Feature::Trig {
+            alpha0_deg,
+            r0_mm,
+            center_um: c,
+            polarity,
+        } => {
             let (a0, r0) = (alpha0_deg.to_radians(), r0_mm * 1e3);
             let rho = (x - c[0]).hypot(y - c[1]);
             if rho > r0 / 2.0 {
                 return [0.0; 3];
             }
             let ph = 2.0 * PI * rho / r0;
-            radial(c, *polarity, a0 * r0 / (2.0 * PI) * (ph.cos() + 1.0), -a0 * ph.sin(), rho)
+            radial(
+                c,
+                *polarity,
+                a0 * r0 / (2.0 * PI) * (ph.cos() + 1.0),
+                -a0 * ph.sin(),
+                rho,
+            )
         }
-        Feature::Gaussian { height_um, sigma_um, center_um: c, polarity } => {
+        Feature::Gaussian {
+            height_um,
+            sigma_um,
+            center_um: c,
+            polarity,
+        } => {
             let rho = (x - c[0]).hypot(y - c[1]);
             let h = height_um * (-rho * rho / (2.0 * sigma_um * sigma_um)).exp();
             radial(c, *polarity, h, -h * rho / (sigma_um * sigma_um), rho)
         }
-        Feature::Cap { contact_angle_deg, base_radius_um: a, center_um: c, polarity } => {
+        Feature::Cap {
+            contact_angle_deg,
+            base_radius_um: a,
+            center_um: c,
+            polarity,
+        } => {
             let b = contact_angle_deg.to_radians();
             let rs = a / b.sin();
             let rho = (x - c[0]).hypot(y - c[1]);
@@ -378,7 +468,14 @@ pub fn eval_feature(f: &Feature, x: f64, y: f64) -> [f64; 3] {
             let z = (rs * rs - rho * rho).sqrt();
             radial(c, *polarity, z - rs * b.cos(), -rho / z, rho)
         }
-        Feature::Bead { height_um, sigma_um: w, length_um, angle_deg, center_um: c, polarity } => {
+        Feature::Bead {
+            height_um,
+            sigma_um: w,
+            length_um,
+            angle_deg,
+            center_um: c,
+            polarity,
+        } => {
             let (s, co) = angle_deg.to_radians().sin_cos();
             let (dx, dy) = (x - c[0], y - c[1]);
             let u = dx * co + dy * s;
@@ -388,9 +485,16 @@ pub fn eval_feature(f: &Feature, x: f64, y: f64) -> [f64; 3] {
             let dhdu = -h * d * u.signum() / (w * w);
             let dhdv = -h * v / (w * w);
             let sg = polarity.sign();
-            [sg * h, sg * (dhdu * co - dhdv * s), sg * (dhdu * s + dhdv * co)]
+            [
+                sg * h,
+                sg * (dhdu * co - dhdv * s),
+                sg * (dhdu * s + dhdv * co),
+            ]
         }
-        Feature::Tilt { alpha_deg, azimuth_deg } => {
+        Feature::Tilt {
+            alpha_deg,
+            azimuth_deg,
+        } => {
             let t = alpha_deg.to_radians().tan();
             let (s, co) = azimuth_deg.to_radians().sin_cos();
             [t * (x * co + y * s), t * co, t * s]
@@ -406,11 +510,36 @@ mod tests {
 
     fn features() -> Vec<Feature> {
         vec![
-            Feature::Trig { alpha0_deg: 10.0, r0_mm: 2.0, center_um: [30.0, -20.0], polarity: Polarity::Bump },
-            Feature::Gaussian { height_um: 12.0, sigma_um: 80.0, center_um: [5.0, 9.0], polarity: Polarity::Dent },
-            Feature::Cap { contact_angle_deg: 20.0, base_radius_um: 300.0, center_um: [0.0, 0.0], polarity: Polarity::Bump },
-            Feature::Bead { height_um: 20.0, sigma_um: 60.0, length_um: 400.0, angle_deg: 33.0, center_um: [10.0, 0.0], polarity: Polarity::Bump },
-            Feature::Tilt { alpha_deg: 1.5, azimuth_deg: 60.0 },
+            Feature::Trig {
+                alpha0_deg: 10.0,
+                r0_mm: 2.0,
+                center_um: [30.0, -20.0],
+                polarity: Polarity::Bump,
+            },
+            Feature::Gaussian {
+                height_um: 12.0,
+                sigma_um: 80.0,
+                center_um: [5.0, 9.0],
+                polarity: Polarity::Dent,
+            },
+            Feature::Cap {
+                contact_angle_deg: 20.0,
+                base_radius_um: 300.0,
+                center_um: [0.0, 0.0],
+                polarity: Polarity::Bump,
+            },
+            Feature::Bead {
+                height_um: 20.0,
+                sigma_um: 60.0,
+                length_um: 400.0,
+                angle_deg: 33.0,
+                center_um: [10.0, 0.0],
+                polarity: Polarity::Bump,
+            },
+            Feature::Tilt {
+                alpha_deg: 1.5,
+                azimuth_deg: 60.0,
+            },
         ]
     }
 
@@ -436,32 +565,79 @@ mod tests {
 
     #[test]
     fn paper_surface_peak_and_slopes() {
-        let f = Feature::Trig { alpha0_deg: 1.0, r0_mm: 2.0, center_um: [0.0; 2], polarity: Polarity::Bump };
+        let f = Feature::Trig {
+            alpha0_deg: 1.0,
+            r0_mm: 2.0,
+            center_um: [0.0; 2],
+            polarity: Polarity::Bump,
+        };
         let peak = eval_feature(&f, 0.0, 0.0)[0];
         assert!((peak - 1f64.to_radians() * 2000.0 / std::f64::consts::PI).abs() < 1e-9);
         assert!((peak - 11.1).abs() < 0.05, "paper: 11 µm at 1°");
         let g = eval_feature(&f, 500.0, 0.0);
-        assert!((g[1].abs() - 1f64.to_radians()).abs() < 1e-12, "max slope α0 at R0/4");
-        let cap = Feature::Cap { contact_angle_deg: 20.0, base_radius_um: 300.0, center_um: [0.0; 2], polarity: Polarity::Bump };
+        assert!(
+            (g[1].abs() - 1f64.to_radians()).abs() < 1e-12,
+            "max slope α0 at R0/4"
+        );
+        let cap = Feature::Cap {
+            contact_angle_deg: 20.0,
+            base_radius_um: 300.0,
+            center_um: [0.0; 2],
+            polarity: Polarity::Bump,
+        };
         let rim = eval_feature(&cap, 299.999999, 0.0);
         assert!((rim[1].abs().atan().to_degrees() - 20.0).abs() < 1e-3);
     }
 
     #[test]
     fn bad_scenes_name_the_field() {
-        let s = Scene { width_px: 8, height_px: 8, pixel_um: Some(-1.0), seed: 1, camera: None, features: vec![] };
+        let s = Scene {
+            width_px: 8,
+            height_px: 8,
+            pixel_um: Some(-1.0),
+            seed: 1,
+            camera: None,
+            features: vec![],
+        };
         assert!(s.validate().unwrap_err().to_string().contains("pixel_um"));
-        let s = Scene { pixel_um: None, features: vec![Feature::Gaussian { height_um: 1.0, sigma_um: 0.0, center_um: [0.0; 2], polarity: Polarity::Bump }], ..s };
-        assert!(s.validate().unwrap_err().to_string().contains("features[0].sigma_um"));
-        let e: Result<Scene, _> = serde_json::from_str(r#"{"width_px":4,"height_px":4,"features":[{"type":"blob"}]}"#);
+        let s = Scene {
+            pixel_um: None,
+            features: vec![Feature::Gaussian {
+                height_um: 1.0,
+                sigma_um: 0.0,
+                center_um: [0.0; 2],
+                polarity: Polarity::Bump,
+            }],
+            ..s
+        };
+        assert!(
+            s.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("features[0].sigma_um")
+        );
+        let e: Result<Scene, _> =
+            serde_json::from_str(r#"{"width_px":4,"height_px":4,"features":[{"type":"blob"}]}"#);
         assert!(e.is_err());
     }
 
     #[test]
     fn dent_mirrors_bump() {
-        let s = Scene { width_px: 21, height_px: 21, pixel_um: Some(10.0), seed: 1, camera: None, features: vec![features()[1].clone()] };
+        let s = Scene {
+            width_px: 21,
+            height_px: 21,
+            pixel_um: Some(10.0),
+            seed: 1,
+            camera: None,
+            features: vec![features()[1].clone()],
+        };
         let f = s.fields(4.7).unwrap();
         assert!(f.height_um.get(10, 10) < &-11.0);
-        assert!(f.theta_rad.data().iter().all(|t| t.is_finite() && *t >= 0.0));
+        assert!(
+            f.theta_rad
+                .data()
+                .iter()
+                .all(|t| t.is_finite() && *t >= 0.0)
+        );
     }
 }

@@ -112,7 +112,9 @@ impl SimulateConfig {
         let render_s = t0.elapsed().as_secs_f64();
 
         let mut files = Vec::new();
-        let img_path = self.out_dir.join(format!("image.{}", self.format.extension()));
+        let img_path = self
+            .out_dir
+            .join(format!("image.{}", self.format.extension()));
         write_rgb(&img_path, &image, self.format)?;
         files.push(img_path);
         let theta_deg: Grid<f32> = fields.theta_rad.map_par(|t| t.to_degrees() as f32);
@@ -123,11 +125,17 @@ impl SimulateConfig {
             files.push(p);
         }
         let (lo, _) = renderer.filter().informative_range_mm();
-        let dead_zone_theta_deg = (lo / self.system.imaging_focal_length_mm).atan().to_degrees();
+        let dead_zone_theta_deg = (lo / self.system.imaging_focal_length_mm)
+            .atan()
+            .to_degrees();
         let report = SimulateReport {
             files: files.clone(),
             size_px: [fields.theta_rad.nx(), fields.theta_rad.ny()],
-            max_abs_height_um: fields.height_um.data().iter().fold(0.0, |m, h| m.max(h.abs())),
+            max_abs_height_um: fields
+                .height_um
+                .data()
+                .iter()
+                .fold(0.0, |m, h| m.max(h.abs())),
             max_theta_deg: theta_deg.data().iter().fold(0.0, |m, &t| m.max(t as f64)),
             dead_zone_theta_deg,
             render_s,
@@ -140,11 +148,14 @@ impl SimulateConfig {
             "report": report,
         });
         let truth_path = self.out_dir.join("truth.json");
-        std::fs::write(&truth_path, serde_json::to_string_pretty(&truth).unwrap_or_default())
-            .map_err(|source| SimulateError::OutDir {
-                path: truth_path.display().to_string(),
-                source,
-            })?;
+        std::fs::write(
+            &truth_path,
+            serde_json::to_string_pretty(&truth).unwrap_or_default(),
+        )
+        .map_err(|source| SimulateError::OutDir {
+            path: truth_path.display().to_string(),
+            source,
+        })?;
         let mut report = report;
         report.files.push(truth_path);
         Ok(report)

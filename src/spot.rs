@@ -90,10 +90,10 @@ impl Filter {
         let first = radii.partition_point(|&r| r <= rho_mm - a);
         let mut rgb = [0.0; 3];
         let mut prev = 0.0;
-        for k in first..radii.len() {
-            let f = disk_fraction_inside(rho_mm, a, radii[k]);
+        for (&r, ring_rgb) in radii[first..].iter().zip(&self.ring_rgb[first..]) {
+            let f = disk_fraction_inside(rho_mm, a, r);
             let w = f - prev;
-            for (c, v) in rgb.iter_mut().zip(self.ring_rgb[k]) {
+            for (c, &v) in rgb.iter_mut().zip(ring_rgb) {
                 *c += w * v;
             }
             prev = f;
@@ -181,7 +181,7 @@ impl ColourTable {
     #[inline]
     pub fn colour(&self, rho_mm: f64) -> [f32; 3] {
         let x = rho_mm * self.inv_step;
-        if !(x >= 0.0) || x >= (self.rgb.len() - 2) as f64 {
+        if x.is_nan() || x < 0.0 || x >= (self.rgb.len() - 2) as f64 {
             return [0.0; 3];
         }
         let k = x as usize;
@@ -281,7 +281,11 @@ mod tests {
     fn dead_zone_and_informative_range_of_default() {
         let f = default_filter();
         let zones = f.flat_zones_mm();
-        assert_eq!(zones.len(), 1, "rings narrower than the spot: one dead zone only");
+        assert_eq!(
+            zones.len(),
+            1,
+            "rings narrower than the spot: one dead zone only"
+        );
         assert!((zones[0].1 - (0.5 - 0.2625)).abs() < 1e-12);
         let (lo, hi) = f.informative_range_mm();
         assert!((lo - 0.2375).abs() < 1e-12 && (hi - 10.7625).abs() < 1e-12);

@@ -128,7 +128,10 @@ fn positive(field: &str, v: f64) -> Result<(), SystemError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("must be a positive finite number, got {v}")))
+        Err(invalid(
+            field,
+            format!("must be a positive finite number, got {v}"),
+        ))
     }
 }
 

@@ -44,7 +44,12 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     let run = || -> Result<_, oneshot_brdf::simulate::SimulateError> {
-        let mut cfg = SimulateConfig::from_files(&args.scene, args.system.as_deref(), args.out.clone(), args.format)?;
+        let mut cfg = SimulateConfig::from_files(
+            &args.scene,
+            args.system.as_deref(),
+            args.out.clone(),
+            args.format,
+        )?;
         cfg.seed = args.seed;
         cfg.noiseless = args.noiseless;
         cfg.run()
@@ -52,12 +57,19 @@ fn main() -> ExitCode {
     match run() {
         Ok(report) => {
             if args.json {
-                println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).unwrap_or_default()
+                );
             } else {
                 println!(
                     "rendered {}×{} px in {:.3} s: peak |h| {:.3} µm, max θ {:.3}° (dead zone θ < {:.4}°)",
-                    report.size_px[0], report.size_px[1], report.render_s,
-                    report.max_abs_height_um, report.max_theta_deg, report.dead_zone_theta_deg
+                    report.size_px[0],
+                    report.size_px[1],
+                    report.render_s,
+                    report.max_abs_height_um,
+                    report.max_theta_deg,
+                    report.dead_zone_theta_deg
                 );
                 for f in &report.files {
                     println!("  wrote {}", f.display());
