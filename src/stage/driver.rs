@@ -1,0 +1,731 @@
+//! The host-side `Stage` driver: handshake, homing, moves to an angle with backlash
+//! compensation, retries, and recovery from a re-enumerated USB adapter.
+//!
+//! Every request carries a fresh message id and an LRC; replies with another id are
+//! stale and dropped, alerts are counted but never taken for replies. Idempotent
+//! commands are retried after a timeout, a corrupted line or a `BADCRC` rejection.
+//! Moves always approach the target from below (a pre-move to `target − overshoot`
+//! when coming from above), so the gear backlash is taken up the same way every time.
+//! End of file or an I/O error on the port triggers a reopen, a new handshake and a
+//! check that every homed axis is still homed; if not, [`StageError::ReferenceLost`].
+//! Positions: µsteps on the wire, degrees at this API (`usteps_per_deg` from `id`).
+
+use crate::protocol::codec::{
+    Command, DeviceMessage, Flags, PROTOCOL_VERSION, Reason, Reply, Request, data_value,
+    decode_device,
+};
+use crate::stage::transport::Transport;
+use std::time::{Duration, Instant};
+
+/// Driver settings; `Default` suits the GT-2 at 115200 baud.
+#[derive(Debug, Clone)]
+pub struct StageConfig {
+    /// How long to wait for each reply.
+    pub reply_timeout: Duration,
+    /// Extra attempts of an idempotent command.
+    pub retries: u32,
+    /// Overshoot of the backlash pre-move, degrees.
+    pub backlash_overshoot_deg: f64,
+    /// Interval between state polls while waiting for a move.
+    pub poll_interval: Duration,
+    /// How long to keep trying to reopen a vanished port.
+    pub reconnect_timeout: Duration,
+    /// Move timeout = `move_timeout_factor` × the profile's duration + `move_timeout_min`.
+    pub move_timeout_factor: f64,
+    /// See `move_timeout_factor`.
+    pub move_timeout_min: Duration,
+}
+
+impl Default for StageConfig {
+    fn default() -> Self {
+        Self {
+            reply_timeout: Duration::from_millis(500),
+            retries: 5,
+            backlash_overshoot_deg: 0.05,
+            poll_interval: Duration::from_millis(5),
+            reconnect_timeout: Duration::from_secs(5),
+            move_timeout_factor: 3.0,
+            move_timeout_min: Duration::from_secs(2),
+        }
+    }
+}
+
+/// What `id` told us.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Identity {
+    /// Vendor.
+    pub vendor: String,
+    /// Model.
+    pub model: String,
+    /// Serial number.
+    pub serial: String,
+    /// Firmware version.
+    pub firmware: String,
+    /// Protocol version.
+    pub protocol: u32,
+    /// Number of axes.
+    pub axes: u8,
+    /// Microsteps per degree.
+    pub usteps_per_deg: i64,
+    /// Travel limits per axis, µsteps.
+    pub limits: Vec<(i64, i64)>,
+}
+
+/// Counters of what the link needed.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
+pub struct DriverStats {
+    /// Requests sent (including retries).
+    pub requests: u64,
+    /// Retries.
+    pub retries: u64,
+    /// Replies not received in time.
+    pub timeouts: u64,
+    /// Lines that failed their LRC or did not parse, plus `BADCRC` rejections.
+    pub corrupt_lines: u64,
+    /// Replies with a stale id.
+    pub stale_replies: u64,
+    /// Alerts received.
+    pub alerts: u64,
+    /// Port reopenings.
+    pub reconnects: u64,
+}
+
+/// One axis's state from `state`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisState {
+    /// Position, µsteps.
+    pub pos: i64,
+    /// Target, µsteps.
+    pub target: i64,
+    /// Homed.
+    pub homed: bool,
+    /// Motor enabled.
+    pub enabled: bool,
+    /// Speed, µsteps/s.
+    pub speed: u64,
+    /// Acceleration, µsteps/s².
+    pub accel: u64,
+    /// Busy.
+    pub busy: bool,
+    /// Flags.
+    pub flags: Flags,
+}
+
+/// Why the stage could not do what was asked; each message says what to check.
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    /// Nothing came back.
+    #[error(
+        "no reply in {ms} ms on {port}: is the stage powered, the cable connected and the baud rate {baud}?"
+    )]
+    NoReply {
+        /// Port.
+        port: String,
+        /// Timeout per attempt.
+        ms: u128,
+        /// Baud rate.
+        baud: u32,
+    },
+    /// Lines came back but none was a valid reply.
+    #[error(
+        "the device on {port} answers, but not in the goniometer protocol (last line {line:?}): check the baud rate ({baud}) and that this is a OneShot stage"
+    )]
+    Garbage {
+        /// Port.
+        port: String,
+        /// A sample line.
+        line: String,
+        /// Baud rate.
+        baud: u32,
+    },
+    /// Another protocol version.
+    #[error(
+        "the stage on {port} speaks protocol version {got}; this build supports version {PROTOCOL_VERSION}: update the stage firmware or oneshot-brdf"
+    )]
+    ProtocolVersion {
+        /// Port.
+        port: String,
+        /// Its version.
+        got: String,
+    },
+    /// The handshake reply lacks a field.
+    #[error(
+        "the stage on {port} sent an incomplete identity (missing `{field}`): check the firmware version"
+    )]
+    Identity {
+        /// Port.
+        port: String,
+        /// Field.
+        field: &'static str,
+    },
+    /// The stage refused a command.
+    #[error("the stage rejected `{command}` on axis {axis}: {reason} ({hint})")]
+    Rejected {
+        /// Command.
+        command: String,
+        /// Axis.
+        axis: u8,
+        /// Reason code.
+        reason: &'static str,
+        /// What to do.
+        hint: &'static str,
+    },
+    /// A fault flag is up.
+    #[error("axis {axis} reports fault {flags}: {hint}")]
+    Fault {
+        /// Axis.
+        axis: u8,
+        /// Flags.
+        flags: Flags,
+        /// What to do.
+        hint: &'static str,
+    },
+    /// The reference was lost across a reconnect.
+    #[error(
+        "axis {axis} lost its reference while {port} was reconnecting (was the stage power-cycled?): re-home and restart; positions are not guessed"
+    )]
+    ReferenceLost {
+        /// Axis.
+        axis: u8,
+        /// Port.
+        port: String,
+    },
+    /// The port vanished and did not come back.
+    #[error(
+        "{port} disappeared and did not come back within {secs} s: check the USB cable and adapter"
+    )]
+    Disconnected {
+        /// Port.
+        port: String,
+        /// Seconds waited.
+        secs: f64,
+    },
+    /// A move did not finish in time.
+    #[error(
+        "axis {axis} did not reach {target} µsteps within {secs:.1} s (last position {pos}): check for an obstruction or a stalled motor"
+    )]
+    MoveTimeout {
+        /// Axis.
+        axis: u8,
+        /// Target.
+        target: i64,
+        /// Last position.
+        pos: i64,
+        /// Seconds waited.
+        secs: f64,
+    },
+    /// A target beyond the travel.
+    #[error("{deg}° on axis {axis} is outside the stage's travel {lo}°..{hi}°")]
+    OutOfRange {
+        /// Axis.
+        axis: u8,
+        /// Requested angle.
+        deg: f64,
+        /// Lower limit.
+        lo: f64,
+        /// Upper limit.
+        hi: f64,
+    },
+    /// The stage stopped somewhere else than asked.
+    #[error("axis {axis} stopped at {pos} µsteps instead of {target}: was it stopped by hand?")]
+    Misplaced {
+        /// Axis.
+        axis: u8,
+        /// Position.
+        pos: i64,
+        /// Target.
+        target: i64,
+    },
+    /// Writing failed for good.
+    #[error("cannot write to {port}: {source}")]
+    Io {
+        /// Port.
+        port: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+}
+
+fn hint(reason: Reason) -> &'static str {
+    match reason {
+        Reason::Parse | Reason::BadCmd | Reason::BadArg => {
+            "the firmware does not understand this build's request: check versions"
+        }
+        Reason::BadCrc => "the line is noisy: check the cable",
+        Reason::BadAxis => "the stage has fewer axes: check --axis",
+        Reason::Range => "target beyond the travel limits",
+        Reason::Busy => "the axis is still moving",
+        Reason::NoHome => "home the axis first",
+        Reason::Fault => "a fault is active: clear its cause and send `clear`",
+        Reason::Disabled => "the motor is disabled: send `enable`",
+    }
+}
+
+fn fault_hint(flags: Flags) -> &'static str {
+    if flags.contains(Flags::STALL) {
+        "the motor stalled and the reference is lost: check for an obstruction, then clear and re-home"
+    } else if flags.contains(Flags::LIMIT) {
+        "a limit switch was hit: check the plate's travel, then clear and re-home"
+    } else if flags.contains(Flags::DRIVER) {
+        "driver fault (over-temperature or over-current): let it cool, check the motor wiring, then clear"
+    } else {
+        "emergency stop latched: release it and send clear"
+    }
+}
+
+enum Wait {
+    Reply(Reply),
+    Timeout,
+    Corrupt(String),
+    Gone,
+}
+
+/// A connected stage.
+pub struct Stage<T: Transport> {
+    t: T,
+    cfg: StageConfig,
+    identity: Identity,
+    next_id: u16,
+    stats: DriverStats,
+    rx: Vec<u8>,
+    homed: Vec<bool>,
+    last_up: Vec<Option<i64>>,
+    reconnecting: bool,
+}
+
+impl<T: Transport> Stage<T> {
+    /// Discards stale input and performs the `id` handshake; refuses other protocol
+    /// versions.
+    pub fn connect(transport: T, cfg: StageConfig) -> Result<Self, StageError> {
+        let mut s = Self {
+            t: transport,
+            cfg,
+            identity: Identity {
+                vendor: String::new(),
+                model: String::new(),
+                serial: String::new(),
+                firmware: String::new(),
+                protocol: 0,
+                axes: 0,
+                usteps_per_deg: 1,
+                limits: vec![],
+            },
+            next_id: 0,
+            stats: DriverStats::default(),
+            rx: Vec::new(),
+            homed: vec![],
+            last_up: vec![],
+            reconnecting: false,
+        };
+        let _ = s.t.discard_input();
+        s.handshake()?;
+        s.homed = vec![false; s.identity.axes as usize];
+        s.last_up = vec![None; s.identity.axes as usize];
+        Ok(s)
+    }
+
+    /// The stage's identity.
+    pub fn identity(&self) -> &Identity {
+        &self.identity
+    }
+
+    /// Link counters so far.
+    pub fn stats(&self) -> &DriverStats {
+        &self.stats
+    }
+
+    fn handshake(&mut self) -> Result<(), StageError> {
+        let r = self.transact(0, Command::Identify)?;
+        let port = self.t.name().to_string();
+        let get = |k: &'static str| {
+            data_value(&r.data, k)
+                .map(str::to_string)
+                .ok_or(StageError::Identity {
+                    port: port.clone(),
+                    field: k,
+                })
+        };
+        let proto = get("proto")?;
+        if proto.parse::<u32>().ok() != Some(PROTOCOL_VERSION) {
+            return Err(StageError::ProtocolVersion { port, got: proto });
+        }
+        let num = |k: &'static str| -> Result<i64, StageError> {
+            get(k)?.parse().map_err(|_| StageError::Identity {
+                port: port.clone(),
+                field: k,
+            })
+        };
+        let axes = num("axes")?.clamp(0, 8) as u8;
+        let usteps_per_deg = num("usteps_per_deg")?;
+        if usteps_per_deg <= 0 {
+            return Err(StageError::Identity {
+                port,
+                field: "usteps_per_deg",
+            });
+        }
+        let limits = get("limits")?
+            .split(',')
+            .map(|l| {
+                let (a, b) = l.split_once("..")?;
+                Some((a.parse().ok()?, b.parse().ok()?))
+            })
+            .collect::<Option<Vec<(i64, i64)>>>()
+            .filter(|v| v.len() == axes as usize)
+            .ok_or(StageError::Identity {
+                port: port.clone(),
+                field: "limits",
+            })?;
+        self.identity = Identity {
+            vendor: get("vendor")?,
+            model: get("model")?,
+            serial: get("serial")?,
+            firmware: get("fw")?,
+            protocol: PROTOCOL_VERSION,
+            axes,
+            usteps_per_deg,
+            limits,
+        };
+        Ok(())
+    }
+
+    fn read_line(&mut self, deadline: Instant) -> Result<Option<Vec<u8>>, ()> {
+        loop {
+            if let Some(p) = self.rx.iter().position(|&b| b == b'\n') {
+                let line: Vec<u8> = self.rx.drain(..=p).collect();
+                return Ok(Some(line));
+            }
+            if self.rx.len() > 4096 {
+                let junk = std::mem::take(&mut self.rx);
+                return Ok(Some(junk));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            let mut buf = [0u8; 512];
+            match self.t.read(&mut buf, deadline - now) {
+                Ok(0) => return Err(()),
+                Ok(n) => self.rx.extend_from_slice(&buf[..n]),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::Interrupted
+                    ) => {}
+                Err(_) => return Err(()),
+            }
+        }
+    }
+
+    fn await_reply(&mut self, id: u16) -> Wait {
+        let deadline = Instant::now() + self.cfg.reply_timeout;
+        loop {
+            let line = match self.read_line(deadline) {
+                Ok(Some(l)) => l,
+                Ok(None) => return Wait::Timeout,
+                Err(()) => return Wait::Gone,
+            };
+            match decode_device(&line) {
+                Ok(DeviceMessage::Reply(r)) if r.id == Some(id) => return Wait::Reply(r),
+                Ok(DeviceMessage::Reply(_)) => self.stats.stale_replies += 1,
+                Ok(DeviceMessage::Alert(_)) => self.stats.alerts += 1,
+                Err(_) => {
+                    self.stats.corrupt_lines += 1;
+                    return Wait::Corrupt(
+                        String::from_utf8_lossy(&line)
+                            .trim_end()
+                            .chars()
+                            .take(80)
+                            .collect(),
+                    );
+                }
+            }
+        }
+    }
+
+    /// Sends one command and returns its reply (rejections included), retrying
+    /// idempotent commands.
+    pub fn transact(&mut self, axis: u8, command: Command) -> Result<Reply, StageError> {
+        let attempts = if command.is_idempotent() {
+            self.cfg.retries + 1
+        } else {
+            1
+        };
+        let mut garbage: Option<String> = None;
+        for attempt in 0..attempts {
+            if attempt > 0 {
+                self.stats.retries += 1;
+            }
+            self.next_id = (self.next_id + 1) % 10_000;
+            let id = self.next_id;
+            let req = Request {
+                id: Some(id),
+                axis,
+                command: command.clone(),
+                checksum: true,
+            };
+            self.stats.requests += 1;
+            if self.t.write_all(req.to_line().as_bytes()).is_err() {
+                self.reconnect()?;
+                continue;
+            }
+            match self.await_reply(id) {
+                Wait::Reply(r) if r.rejected == Some(Reason::BadCrc) => {
+                    self.stats.corrupt_lines += 1
+                }
+                Wait::Reply(r) => return Ok(r),
+                Wait::Timeout => self.stats.timeouts += 1,
+                Wait::Corrupt(line) => {
+                    garbage = Some(line);
+                    // Let the rest of a burst arrive, then start clean.
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                Wait::Gone => self.reconnect()?,
+            }
+        }
+        let port = self.t.name().to_string();
+        Err(match garbage {
+            Some(line) => StageError::Garbage {
+                port,
+                line,
+                baud: self.t.baud(),
+            },
+            None => StageError::NoReply {
+                port,
+                ms: self.cfg.reply_timeout.as_millis(),
+                baud: self.t.baud(),
+            },
+        })
+    }
+
+    /// Reopens a vanished port, repeats the handshake and checks the reference.
+    fn reconnect(&mut self) -> Result<(), StageError> {
+        if self.reconnecting {
+            return Err(StageError::Disconnected {
+                port: self.t.name().into(),
+                secs: 0.0,
+            });
+        }
+        self.stats.reconnects += 1;
+        let start = Instant::now();
+        loop {
+            if self.t.reopen().is_ok() {
+                break;
+            }
+            if start.elapsed() > self.cfg.reconnect_timeout {
+                return Err(StageError::Disconnected {
+                    port: self.t.name().into(),
+                    secs: self.cfg.reconnect_timeout.as_secs_f64(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.rx.clear();
+        let _ = self.t.discard_input();
+        self.reconnecting = true;
+        let result = (|| {
+            self.handshake()?;
+            for axis in 1..=self.identity.axes {
+                if self.homed.get(axis as usize - 1) == Some(&true) && !self.state(axis)?.homed {
+                    return Err(StageError::ReferenceLost {
+                        axis,
+                        port: self.t.name().into(),
+                    });
+                }
+            }
+            Ok(())
+        })();
+        self.reconnecting = false;
+        result
+    }
+
+    fn check(&self, axis: u8, command: &Command, r: &Reply) -> Result<(), StageError> {
+        match r.rejected {
+            None => Ok(()),
+            Some(Reason::Fault) => Err(StageError::Fault {
+                axis,
+                flags: r.flags,
+                hint: fault_hint(r.flags),
+            }),
+            Some(reason) => Err(StageError::Rejected {
+                command: command.to_string(),
+                axis,
+                reason: reason.code(),
+                hint: hint(reason),
+            }),
+        }
+    }
+
+    /// Sends a command that must be accepted.
+    pub fn command(&mut self, axis: u8, command: Command) -> Result<Reply, StageError> {
+        let r = self.transact(axis, command.clone())?;
+        self.check(axis, &command, &r)?;
+        Ok(r)
+    }
+
+    /// Queries one axis's state.
+    pub fn state(&mut self, axis: u8) -> Result<AxisState, StageError> {
+        let r = self.command(axis, Command::State)?;
+        let n = |k| data_value(&r.data, k).and_then(|v| v.parse::<i64>().ok());
+        let port = self.t.name().to_string();
+        let missing = |field| StageError::Identity {
+            port: port.clone(),
+            field,
+        };
+        Ok(AxisState {
+            pos: n("pos").ok_or_else(|| missing("state.pos"))?,
+            target: n("target").ok_or_else(|| missing("state.target"))?,
+            homed: n("homed").ok_or_else(|| missing("state.homed"))? == 1,
+            enabled: n("enabled").ok_or_else(|| missing("state.enabled"))? == 1,
+            speed: n("speed").ok_or_else(|| missing("state.speed"))?.max(1) as u64,
+            accel: n("accel").ok_or_else(|| missing("state.accel"))?.max(1) as u64,
+            busy: r.activity == crate::protocol::codec::Activity::Busy,
+            flags: r.flags,
+        })
+    }
+
+    fn move_budget(&self, st: &AxisState, distance: i64) -> Duration {
+        let (v, a, d) = (
+            st.speed as f64,
+            st.accel as f64,
+            distance.unsigned_abs() as f64,
+        );
+        let t = if d * a >= v * v {
+            d / v + v / a
+        } else {
+            2.0 * (d / a).sqrt()
+        };
+        Duration::from_secs_f64(t * self.cfg.move_timeout_factor) + self.cfg.move_timeout_min
+    }
+
+    /// Waits until the axis is idle at `target` (or, for homing, homed).
+    fn wait_settled(
+        &mut self,
+        axis: u8,
+        target: Option<i64>,
+        budget: Duration,
+    ) -> Result<AxisState, StageError> {
+        let start = Instant::now();
+        loop {
+            let st = self.state(axis)?;
+            if st.flags.intersects(Flags::BLOCKING) {
+                return Err(StageError::Fault {
+                    axis,
+                    flags: st.flags,
+                    hint: fault_hint(st.flags),
+                });
+            }
+            if !st.busy {
+                match target {
+                    Some(t) if st.pos == t => return Ok(st),
+                    Some(t) => {
+                        return Err(StageError::Misplaced {
+                            axis,
+                            pos: st.pos,
+                            target: t,
+                        });
+                    }
+                    None if st.homed => return Ok(st),
+                    None => {}
+                }
+            }
+            if start.elapsed() > budget {
+                return Err(StageError::MoveTimeout {
+                    axis,
+                    target: target.unwrap_or(0),
+                    pos: st.pos,
+                    secs: budget.as_secs_f64(),
+                });
+            }
+            std::thread::sleep(self.cfg.poll_interval);
+        }
+    }
+
+    /// Homes an axis and waits for the reference.
+    pub fn home(&mut self, axis: u8) -> Result<(), StageError> {
+        let st = self.state(axis)?;
+        let travel = self
+            .identity
+            .limits
+            .get(axis as usize - 1)
+            .map_or(0, |l| l.1 - l.0);
+        let budget = self.move_budget(&st, travel) + Duration::from_secs(2);
+        let r = self.transact(axis, Command::Home)?;
+        if r.rejected != Some(Reason::Busy) {
+            self.check(axis, &Command::Home, &r)?;
+        }
+        self.wait_settled(axis, None, budget)?;
+        if let Some(h) = self.homed.get_mut(axis as usize - 1) {
+            *h = true;
+        }
+        Ok(())
+    }
+
+    /// Degrees to µsteps, rounded.
+    pub fn deg_to_usteps(&self, deg: f64) -> i64 {
+        (deg * self.identity.usteps_per_deg as f64).round() as i64
+    }
+
+    /// µsteps to degrees.
+    pub fn usteps_to_deg(&self, usteps: i64) -> f64 {
+        usteps as f64 / self.identity.usteps_per_deg as f64
+    }
+
+    fn move_abs_settled(&mut self, axis: u8, target: i64) -> Result<AxisState, StageError> {
+        let st = self.state(axis)?;
+        let budget = self.move_budget(&st, target - st.pos);
+        let cmd = Command::MoveAbs(target);
+        let r = self.transact(axis, cmd.clone())?;
+        if r.rejected == Some(Reason::Busy) {
+            // A retried request whose first copy was executed, or a move still settling.
+            let now = self.state(axis)?;
+            if now.target != target {
+                self.wait_settled(axis, Some(now.target), budget)?;
+                let r = self.transact(axis, cmd.clone())?;
+                self.check(axis, &cmd, &r)?;
+            }
+        } else {
+            self.check(axis, &cmd, &r)?;
+        }
+        self.wait_settled(axis, Some(target), budget)
+    }
+
+    /// Moves an axis to `deg` degrees, approaching from below, and waits until it is idle
+    /// there. Returns the final position in degrees (the counter's, not the plate's).
+    pub fn move_to_deg(&mut self, axis: u8, deg: f64) -> Result<f64, StageError> {
+        let (lo, hi) = *self
+            .identity
+            .limits
+            .get((axis as usize).wrapping_sub(1))
+            .ok_or(StageError::Rejected {
+                command: format!("move to {deg}°"),
+                axis,
+                reason: "BADAXIS",
+                hint: "the stage has fewer axes",
+            })?;
+        let target = self.deg_to_usteps(deg);
+        if !deg.is_finite() || target < lo || target > hi {
+            return Err(StageError::OutOfRange {
+                axis,
+                deg,
+                lo: self.usteps_to_deg(lo),
+                hi: self.usteps_to_deg(hi),
+            });
+        }
+        let st = self.state(axis)?;
+        let slot = axis as usize - 1;
+        let already_up = self.last_up.get(slot) == Some(&Some(target)) && st.pos == target;
+        if st.pos >= target && !already_up {
+            let pre = (target - self.deg_to_usteps(self.cfg.backlash_overshoot_deg)).max(lo);
+            if pre < target {
+                self.move_abs_settled(axis, pre)?;
+            }
+        }
+        let st = self.move_abs_settled(axis, target)?;
+        if let Some(s) = self.last_up.get_mut(slot) {
+            *s = Some(target);
+        }
+        Ok(self.usteps_to_deg(st.pos))
+    }
+}

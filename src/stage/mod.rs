@@ -1,0 +1,8 @@
+//! The host side of the goniometer: a narrow [`transport::Transport`] in front of
+//! `serialport`, and the [`driver::Stage`] driver on top of the pure protocol codec.
+
+pub mod driver;
+pub mod transport;
+
+pub use driver::{Stage, StageConfig, StageError};
+pub use transport::{SerialTransport, Transport};
