@@ -145,6 +145,63 @@ pub fn write_rgb(
     }
 }
 
+/// An RGB image read from disk, as full-scale values.
+#[derive(Debug, Clone)]
+pub struct RgbImage {
+    /// Pixels, 0–1 per channel (not linearised: apply the sRGB decoding if the camera
+    /// encodes).
+    pub pixels: Grid<[f32; 3]>,
+    /// Bits per channel of the file (8 or 16; 32 for float).
+    pub bit_depth: u8,
+}
+
+/// Largest image accepted, pixels (guards memory: 3 × f32 per pixel).
+pub const MAX_IMAGE_PIXELS: u64 = 120_000_000;
+
+/// Reads an 8/16-bit RGB (or RGBA, alpha ignored) PNG or TIFF. Grey images are refused:
+/// the hue needs colour. `pixel_um` is attached to the grid.
+pub fn read_rgb(path: &Path, pixel_um: f64) -> Result<RgbImage, ImageIoError> {
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| io_err(path, e))?
+        .with_guessed_format()
+        .map_err(|e| io_err(path, e))?;
+    let (w, h) = reader.into_dimensions().map_err(|e| fmt_err(path, e))?;
+    if w == 0 || h == 0 {
+        return Err(fmt_err(path, "is an empty image (0 pixels)"));
+    }
+    if w as u64 * h as u64 > MAX_IMAGE_PIXELS {
+        return Err(fmt_err(
+            path,
+            format!("is {w}×{h} pixels, above the limit of {MAX_IMAGE_PIXELS} pixels"),
+        ));
+    }
+    let img = image::ImageReader::open(path)
+        .map_err(|e| io_err(path, e))?
+        .with_guessed_format()
+        .map_err(|e| io_err(path, e))?
+        .decode()
+        .map_err(|e| fmt_err(path, e))?;
+    use image::ColorType as C;
+    let bit_depth = match img.color() {
+        C::Rgb8 | C::Rgba8 => 8,
+        C::Rgb16 | C::Rgba16 => 16,
+        C::Rgb32F | C::Rgba32F => 32,
+        other => {
+            return Err(fmt_err(
+                path,
+                format!(
+                    "is a {other:?} image; an RGB colour image (8 or 16 bits per channel) is needed to read the hue"
+                ),
+            ));
+        }
+    };
+    let rgb = img.into_rgb32f();
+    let data: Vec<[f32; 3]> = rgb.pixels().map(|p| p.0).collect();
+    let pixels = Grid::from_vec(w as usize, h as usize, pixel_um, data)
+        .ok_or_else(|| fmt_err(path, "pixel count mismatch"))?;
+    Ok(RgbImage { pixels, bit_depth })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,6 +17,7 @@
 //! * [`imageio`] – TIFF/PNG input and output.
 //! * [`simulate`] – the scene simulator job.
 
+pub mod calib;
 pub mod camera;
 pub mod geometry;
 pub mod grid;

@@ -132,6 +132,7 @@ pub struct Firmware {
     faults: MotionFaults,
     axes: Vec<Axis>,
     rng: ChaCha8Rng,
+    seed: u64,
     crc_seen: bool,
 }
 
@@ -157,6 +158,7 @@ impl Firmware {
             params,
             faults,
             rng: ChaCha8Rng::seed_from_u64(seed),
+            seed,
             crc_seen: false,
         }
     }
@@ -538,7 +540,14 @@ impl Firmware {
                 }
             }
             if let Some((x, t_end, fault, kind)) = finished {
-                let z: f64 = StandardNormal.sample(&mut self.rng);
+                // Positioning noise depends on the target alone (and the seed), so a
+                // stage that returns to an angle, even after a restart, lands the same.
+                let mut pos_rng = ChaCha8Rng::seed_from_u64(
+                    self.seed
+                        ^ (x.round() as i64 as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                        ^ k as u64,
+                );
+                let z: f64 = StandardNormal.sample(&mut pos_rng);
                 let a = &mut self.axes[k];
                 a.motion = None;
                 a.pos = x;

@@ -1,0 +1,415 @@
+//! The `gonio-calibrate` jobs: a sweep on a real or simulated stage followed by the
+//! fit, and the offline fits from a recorded sweep or a frames folder. Each writes
+//! `fit.json`, `residuals.csv` and `fit.svg` next to its output.
+
+use crate::calib::fit::{FitContext, FitError, FitOutcome, fit_sweep};
+use crate::calib::fitfile::FitFile;
+use crate::calib::framehue::{HueRoi, frame_hue};
+use crate::calib::plot::plot_fit;
+use crate::calib::source::{
+    CaptureError, CommandCamera, FrameSource, SimCamera, load_frame, read_manifest,
+};
+use crate::calib::sweep::{SweepError, SweepPlan, run_sweep};
+use crate::calib::sweepfile::{Pass, SweepFile, SweepFileError, SweepRow};
+use crate::camera::CameraConfig;
+use crate::sim::clock::ScaledClock;
+use crate::sim::firmware::{MotionFaults, StageParams};
+use crate::sim::server::{LinkFaults, LinkStats, SimConfig, SimServer};
+use crate::stage::driver::DriverStats;
+use crate::stage::{SerialTransport, Stage, StageConfig};
+use crate::system::SystemDefinition;
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+/// Why a calibration job failed.
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    /// The sweep failed.
+    #[error(transparent)]
+    Sweep(#[from] SweepError),
+    /// The fit failed.
+    #[error("{path}: {source}")]
+    Fit {
+        /// Input.
+        path: String,
+        /// Cause.
+        source: FitError,
+    },
+    /// A file problem.
+    #[error(transparent)]
+    File(#[from] SweepFileError),
+    /// A frame problem.
+    #[error(transparent)]
+    Capture(#[from] CaptureError),
+    /// Output could not be written.
+    #[error("cannot write {path}: {msg}")]
+    Output {
+        /// File.
+        path: String,
+        /// Cause.
+        msg: String,
+    },
+    /// A bad option.
+    #[error("{0}")]
+    Usage(String),
+}
+
+impl JobError {
+    /// Exit code: 130 for an interruption, 2 otherwise (bad input, device trouble).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            JobError::Sweep(SweepError::Interrupted { .. }) => 130,
+            _ => 2,
+        }
+    }
+}
+
+/// Where the stage is.
+#[derive(Debug, Clone)]
+pub enum PortChoice {
+    /// A serial port.
+    Real {
+        /// Path.
+        path: String,
+        /// Baud rate.
+        baud: u32,
+    },
+    /// The in-process simulated stage on a pseudo-terminal.
+    Simulate {
+        /// Time scale (device seconds per real second).
+        time_scale: f64,
+        /// Link faults.
+        link: LinkFaults,
+        /// Motion faults.
+        motion: MotionFaults,
+        /// Stage mechanics.
+        params: Box<StageParams>,
+    },
+}
+
+/// Which camera.
+#[derive(Debug, Clone)]
+pub enum CameraChoice {
+    /// The simulated camera.
+    Sim {
+        /// Frame width.
+        width: usize,
+        /// Frame height.
+        height: usize,
+        /// Settings.
+        config: CameraConfig,
+    },
+    /// An external command.
+    Command {
+        /// Template with `{angle}` and `{path}`.
+        template: String,
+        /// Timeout.
+        timeout: Duration,
+        /// Frames are sRGB-encoded.
+        srgb: bool,
+    },
+}
+
+/// A validated sweep request.
+#[derive(Debug, Clone)]
+pub struct SweepJob {
+    /// Stage.
+    pub port: PortChoice,
+    /// Camera.
+    pub camera: CameraChoice,
+    /// Plan.
+    pub plan: SweepPlan,
+    /// Output folder.
+    pub out_dir: PathBuf,
+    /// Continue an existing sweep.
+    pub resume: bool,
+    /// Pixel selection.
+    pub roi: HueRoi,
+    /// Optical system.
+    pub system: SystemDefinition,
+    /// Seed of the simulation.
+    pub seed: u64,
+    /// Driver settings.
+    pub stage: StageConfig,
+}
+
+/// What a sweep job did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SweepReport {
+    /// Frames measured in this run.
+    pub measured: usize,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Fit residual RMS, θ degrees.
+    pub residual_rms_deg: f64,
+    /// Fit residual max, θ degrees.
+    pub residual_max_deg: f64,
+    /// Valid θ range, degrees.
+    pub valid_theta_deg: [f64; 2],
+    /// Dead zone, θ degrees.
+    pub dead_zone_theta_deg: f64,
+    /// Driver counters.
+    pub driver: DriverStats,
+    /// Simulated link counters.
+    pub link: Option<LinkStats>,
+}
+
+/// The date to record: `SOURCE_DATE_EPOCH` when set (reproducible runs), else now.
+pub fn record_date() -> String {
+    let t = std::env::var("SOURCE_DATE_EPOCH")
+        .ok()
+        .and_then(|s| s.parse::<u64>().ok())
+        .map(|s| std::time::UNIX_EPOCH + Duration::from_secs(s))
+        .unwrap_or_else(std::time::SystemTime::now);
+    humantime::format_rfc3339_seconds(t).to_string()
+}
+
+fn sha256_hex(path: &Path) -> Result<String, JobError> {
+    let bytes = std::fs::read(path).map_err(|e| JobError::Output {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    })?;
+    Ok(Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
+}
+
+fn write_outputs(out: &FitOutcome, fit_path: &Path) -> Result<Vec<PathBuf>, JobError> {
+    let err = |p: &Path, e: String| JobError::Output {
+        path: p.display().to_string(),
+        msg: e,
+    };
+    out.fit
+        .save(fit_path)
+        .map_err(|e| err(fit_path, e.to_string()))?;
+    let dir = fit_path.parent().unwrap_or(Path::new("."));
+    let res = dir.join("residuals.csv");
+    let mut text = String::from("theta_deg,u_deg,residual_deg,sigma_theta_deg,live\n");
+    for s in &out.samples {
+        text.push_str(&format!(
+            "{:.6},{:.6},{:.6e},{:.6e},{}\n",
+            s.theta_deg, s.u_deg, s.residual_deg, s.sigma_theta_deg, s.live
+        ));
+    }
+    std::fs::write(&res, text).map_err(|e| err(&res, e.to_string()))?;
+    let svg = dir.join("fit.svg");
+    plot_fit(&svg, &out.fit, &out.samples).map_err(|e| err(&svg, e))?;
+    Ok(vec![fit_path.to_path_buf(), res, svg])
+}
+
+/// Fits a recorded sweep file into `fit_path`.
+pub fn fit_sweep_file(
+    sweep: &Path,
+    fit_path: &Path,
+) -> Result<(FitOutcome, Vec<PathBuf>), JobError> {
+    let file = SweepFile::read(sweep, false)?;
+    let system = match file.meta.get("system") {
+        Some(s) => serde_json::from_str::<SystemDefinition>(s).map_err(|e| {
+            JobError::Usage(format!(
+                "{}: the `system` header is not a valid system definition: {e}",
+                sweep.display()
+            ))
+        })?,
+        None => SystemDefinition::default(),
+    };
+    let json = |k: &str| {
+        file.meta
+            .get(k)
+            .and_then(|s| serde_json::from_str(s).ok())
+            .unwrap_or(serde_json::Value::Null)
+    };
+    let ctx = FitContext {
+        system,
+        camera: json("camera"),
+        stage: json("stage"),
+        date: file.meta.get("date").cloned().unwrap_or_else(record_date),
+        sweep_sha256: sha256_hex(sweep)?,
+    };
+    let out = fit_sweep(&file.rows, &ctx).map_err(|source| JobError::Fit {
+        path: sweep.display().to_string(),
+        source,
+    })?;
+    let files = write_outputs(&out, fit_path)?;
+    Ok((out, files))
+}
+
+/// Fits a frames folder (`frames.csv` + images) into `fit_path`.
+pub fn fit_frames_dir(
+    dir: &Path,
+    fit_path: &Path,
+    roi: &HueRoi,
+    srgb: bool,
+    system: &SystemDefinition,
+) -> Result<(FitOutcome, Vec<PathBuf>), JobError> {
+    let entries = read_manifest(dir)?;
+    let mut size = None;
+    let mut index_of: BTreeMap<i64, usize> = BTreeMap::new();
+    let mut repeats: BTreeMap<usize, u32> = BTreeMap::new();
+    let mut rows = Vec::new();
+    for e in &entries {
+        let frame = load_frame(&e.file, srgb, &mut size)?;
+        let key = (e.angle_deg * 1e9).round() as i64;
+        let n = index_of.len();
+        let index = *index_of.entry(key).or_insert(n);
+        let rep = repeats.entry(index).or_insert(0);
+        rows.push(SweepRow::new(
+            index,
+            Pass::Up,
+            *rep,
+            e.angle_deg,
+            e.angle_deg,
+            &frame_hue(&frame, roi),
+        ));
+        *rep += 1;
+    }
+    let ctx = FitContext {
+        system: system.clone(),
+        camera: serde_json::json!({"kind": "frames", "dir": dir.display().to_string(), "srgb": srgb}),
+        stage: serde_json::Value::Null,
+        date: record_date(),
+        sweep_sha256: sha256_hex(&dir.join("frames.csv"))?,
+    };
+    let out = fit_sweep(&rows, &ctx).map_err(|source| JobError::Fit {
+        path: dir.join("frames.csv").display().to_string(),
+        source,
+    })?;
+    let files = write_outputs(&out, fit_path)?;
+    Ok((out, files))
+}
+
+impl SweepJob {
+    /// Runs the sweep (resuming if asked) and fits it.
+    pub fn run(
+        &self,
+        stop: &AtomicBool,
+        progress: impl FnMut(usize, usize, &SweepRow),
+    ) -> Result<SweepReport, JobError> {
+        self.plan.validate()?;
+        std::fs::create_dir_all(&self.out_dir).map_err(|e| JobError::Output {
+            path: self.out_dir.display().to_string(),
+            msg: e.to_string(),
+        })?;
+        let sim = match &self.port {
+            PortChoice::Simulate {
+                time_scale,
+                link,
+                motion,
+                params,
+            } => {
+                let cfg = SimConfig {
+                    params: (**params).clone(),
+                    motion_faults: motion.clone(),
+                    link: link.clone(),
+                    seed: self.seed,
+                    link_path: None,
+                };
+                Some(
+                    SimServer::start(cfg, Arc::new(ScaledClock::new(*time_scale))).map_err(
+                        |e| JobError::Usage(format!("cannot start the simulated stage: {e}")),
+                    )?,
+                )
+            }
+            PortChoice::Real { .. } => None,
+        };
+        let (path, baud) = match (&self.port, &sim) {
+            (PortChoice::Real { path, baud }, _) => (path.clone(), *baud),
+            (_, Some(s)) => (s.path().display().to_string(), 115_200),
+            _ => unreachable!("a simulated port always has a server"),
+        };
+        let transport = SerialTransport::open(&path, baud).map_err(|e| {
+            JobError::Usage(format!(
+                "cannot open {path}: {e}: check --port and permissions (dialout group)"
+            ))
+        })?;
+        let mut stage =
+            Stage::connect(transport, self.stage.clone()).map_err(|e| JobError::Sweep(e.into()))?;
+        stage
+            .home(self.plan.axis)
+            .map_err(|e| JobError::Sweep(e.into()))?;
+        let mut camera: Box<dyn FrameSource> = match &self.camera {
+            CameraChoice::Sim {
+                width,
+                height,
+                config,
+            } => {
+                let tilt: Box<dyn Fn(f64) -> f64 + Send> = match &sim {
+                    Some(s) => {
+                        let h = s.handle().clone();
+                        let axis = self.plan.axis;
+                        Box::new(move |_| h.true_tilt_deg(axis))
+                    }
+                    None => Box::new(|commanded| commanded),
+                };
+                Box::new(SimCamera::new(
+                    &self.system,
+                    config.clone(),
+                    *width,
+                    *height,
+                    self.seed,
+                    tilt,
+                ))
+            }
+            CameraChoice::Command {
+                template,
+                timeout,
+                srgb,
+            } => {
+                let frames = self.out_dir.join("frames");
+                std::fs::create_dir_all(&frames).map_err(|e| JobError::Output {
+                    path: frames.display().to_string(),
+                    msg: e.to_string(),
+                })?;
+                Box::new(CommandCamera::new(template, &frames, *timeout, *srgb))
+            }
+        };
+        let mut meta = BTreeMap::new();
+        meta.insert(
+            "stage".into(),
+            serde_json::to_string(stage.identity()).unwrap_or_default(),
+        );
+        meta.insert(
+            "system".into(),
+            serde_json::to_string(&self.system).unwrap_or_default(),
+        );
+        meta.insert("camera".into(), camera.describe().to_string());
+        meta.insert(
+            "roi".into(),
+            serde_json::to_string(&self.roi).unwrap_or_default(),
+        );
+        meta.insert("date".into(), record_date());
+        let sweep_path = self.out_dir.join("sweep.csv");
+        let measured = run_sweep(
+            &mut stage,
+            camera.as_mut(),
+            &self.plan,
+            &self.roi,
+            &sweep_path,
+            &meta,
+            self.resume,
+            stop,
+            progress,
+        )?;
+        let (out, mut files) = fit_sweep_file(&sweep_path, &self.out_dir.join("fit.json"))?;
+        files.insert(0, sweep_path);
+        Ok(SweepReport {
+            measured,
+            files,
+            residual_rms_deg: out.fit.residuals.rms_deg,
+            residual_max_deg: out.fit.residuals.max_abs_deg,
+            valid_theta_deg: [out.fit.valid.theta_min_deg, out.fit.valid.theta_max_deg],
+            dead_zone_theta_deg: out.fit.dead_zone.theta_max_deg,
+            driver: stage.stats().clone(),
+            link: sim.as_ref().map(|s| s.handle().stats()),
+        })
+    }
+}
+
+/// Convenience for reading a fit (re-exported for `reconstruct`).
+pub fn load_fit(path: &Path) -> Result<FitFile, crate::calib::fitfile::FitFileError> {
+    FitFile::load(path)
+}

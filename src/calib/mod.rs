@@ -1,0 +1,22 @@
+//! Calibration of the hue-to-angle relation on the goniometer (`gonio-calibrate`).
+//!
+//! * [`framehue`] – the robust hue of a uniform frame.
+//! * [`source`] – cameras behind one trait: simulated, external command, frames folder.
+//! * [`sweep`] – the sweep and its crash-safe `sweep.csv`.
+//! * [`unwrap`] – unwrapping the hue along the sweep, dead zone and valid range.
+//! * [`isotonic`], [`pchip`] – the monotone fit's building blocks.
+//! * [`fit`] – from a sweep to the fit; [`fitfile`] – the versioned `fit.json`.
+//! * [`plot`] – SVG plot of hue against θ with the fit and residuals.
+
+pub mod fit;
+pub mod fitfile;
+pub mod framehue;
+pub mod isotonic;
+pub mod job;
+pub mod pchip;
+pub mod plot;
+pub mod source;
+pub mod sweep;
+pub mod sweepfile;
+pub mod unwrap;
+pub mod verify;

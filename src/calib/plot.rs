@@ -1,0 +1,85 @@
+//! SVG plot of a calibration: unwrapped hue descent against θ with the fitted curve,
+//! and the residuals, drawn with `plotters`.
+
+use crate::calib::fit::SampleResidual;
+use crate::calib::fitfile::FitFile;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Writes the plot; errors are returned as text (the plot is a convenience).
+pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Result<(), String> {
+    let root = SVGBackend::new(path, (900, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (top, bottom) = root.split_vertically(440);
+    let th_max = samples.iter().map(|s| s.theta_deg).fold(0.1, f64::max);
+    let u_max = samples.iter().map(|s| s.u_deg).fold(1.0, f64::max);
+    let mut c = ChartBuilder::on(&top)
+        .caption(
+            "Calibration: hue descent u against ray angle θ",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..th_max * 1.02, 0.0..u_max * 1.05)
+        .map_err(|e| e.to_string())?;
+    c.configure_mesh()
+        .x_desc("θ (degrees)")
+        .y_desc("u (hue degrees)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    c.draw_series(samples.iter().map(|s| {
+        Circle::new(
+            (s.theta_deg, s.u_deg),
+            2,
+            if s.live {
+                BLUE.filled()
+            } else {
+                RGBColor(160, 160, 160).filled()
+            },
+        )
+    }))
+    .map_err(|e| e.to_string())?
+    .label("measured")
+    .legend(|(x, y)| Circle::new((x, y), 3, BLUE.filled()));
+    let curve: Vec<(f64, f64)> = fit
+        .curve
+        .theta_deg
+        .iter()
+        .zip(&fit.curve.u_deg)
+        .map(|(&t, &u)| (t, u))
+        .collect();
+    c.draw_series(LineSeries::new(curve, RED.stroke_width(1)))
+        .map_err(|e| e.to_string())?
+        .label("fit (monotone cubic)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+    c.configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let live: Vec<&SampleResidual> = samples.iter().filter(|s| s.live).collect();
+    let r_max = live
+        .iter()
+        .map(|s| s.residual_deg.abs() * 1e3)
+        .fold(1e-3, f64::max)
+        * 1.2;
+    let mut r = ChartBuilder::on(&bottom)
+        .caption("Residuals θ − fit(u)", ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..th_max * 1.02, -r_max..r_max)
+        .map_err(|e| e.to_string())?;
+    r.configure_mesh()
+        .x_desc("θ (degrees)")
+        .y_desc("residual (millidegrees)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    r.draw_series(
+        live.iter()
+            .map(|s| Circle::new((s.theta_deg, s.residual_deg * 1e3), 2, BLUE.filled())),
+    )
+    .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
