@@ -31,3 +31,4 @@ pub mod simulate;
 pub mod spot;
 pub mod stage;
 pub mod system;
+pub mod solver;

@@ -1,0 +1,335 @@
+//! Fast marching for |∇h| = f (Sethian 1996, PNAS 93; higher-order one-sided
+//! differences after Sethian 1999, SIAM Review 41, and Ahmed et al. 2011, SIAM J. Sci.
+//! Comput. 33, for the third-order stencil).
+//!
+//! Cells are accepted in increasing h from the flat reference with a binary heap. A
+//! trial cell's value solves the upwind quadratic `Σ_axes (a·h − b)² = (s·f)²` where,
+//! per axis, the smaller accepted neighbour gives the one-sided difference of order 1
+//! (`a = 1, b = u₁`), 2 (`a = 3/2, b = (4u₁ − u₂)/2`) or 3
+//! (`a = 11/6, b = (18u₁ − 9u₂ + 2u₃)/6`) when the further points along that axis are
+//! accepted and decreasing, else the highest order available. An axis whose one-sided
+//! derivative would be negative is dropped (causality).
+//!
+//! [`Stencil::Eight`] is the multistencil scheme of Hassouna & Farag (2007): the same
+//! update is also made on the diagonal stencil (spacing s√2, rotated axes) and the
+//! smaller value is kept, which removes most of the 4-neighbour scheme's error along
+//! diagonals.
+
+use super::{Cell, HeightSolver, Problem, SolveReport, Solution, SolverError, Termination};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+/// Which neighbours the update uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stencil {
+    /// Axis-aligned neighbours only.
+    Four,
+    /// Axis-aligned and diagonal stencils (multistencil).
+    Eight,
+}
+
+/// Fast marching of a given difference order (1–3) and stencil.
+#[derive(Debug, Clone, Copy)]
+pub struct FastMarching {
+    /// Highest one-sided difference order, 1 to 3.
+    pub order: u8,
+    /// Stencil.
+    pub stencil: Stencil,
+}
+
+const FAR: u8 = 0;
+const TRIAL: u8 = 1;
+const KNOWN: u8 = 2;
+const OUT: u8 = 3;
+/// Known reference cell (h = 0): usable as the first upwind point only, never as a
+/// further point of a higher-order stencil (the height has a kink at the reference's edge).
+const REF: u8 = 4;
+
+struct Grid<'a> {
+    nx: isize,
+    ny: isize,
+    u: &'a [f64],
+    state: &'a [u8],
+}
+
+impl Grid<'_> {
+    #[inline]
+    fn known(&self, x: isize, y: isize) -> Option<f64> {
+        if x < 0 || y < 0 || x >= self.nx || y >= self.ny {
+            return None;
+        }
+        let k = (y * self.nx + x) as usize;
+        (self.state[k] == KNOWN || self.state[k] == REF).then(|| self.u[k])
+    }
+
+    #[inline]
+    fn computed(&self, x: isize, y: isize) -> Option<f64> {
+        if x < 0 || y < 0 || x >= self.nx || y >= self.ny {
+            return None;
+        }
+        let k = (y * self.nx + x) as usize;
+        (self.state[k] == KNOWN).then(|| self.u[k])
+    }
+
+    /// The one-sided coefficients (a, b, u₁) of the best upwind side along (dx, dy).
+    #[inline]
+    fn axis(&self, x: isize, y: isize, dx: isize, dy: isize, order: u8) -> Option<(f64, f64, f64)> {
+        let side = |s: isize| {
+            let u1 = self.known(x + s * dx, y + s * dy)?;
+            Some((u1, s))
+        };
+        let (u1, s) = match (side(1), side(-1)) {
+            (Some(a), Some(b)) => if a.0 <= b.0 { a } else { b },
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => return None,
+        };
+        if order >= 2
+            && let Some(u2) = self.known(x + 2 * s * dx, y + 2 * s * dy).filter(|&u2| u2 <= u1)
+        {
+            if order >= 3
+                && let Some(u3) = self.known(x + 3 * s * dx, y + 3 * s * dy).filter(|&u3| u3 <= u2)
+            {
+                return Some((11.0 / 6.0, (18.0 * u1 - 9.0 * u2 + 2.0 * u3) / 6.0, u1));
+            }
+            return Some((1.5, (4.0 * u1 - u2) / 2.0, u1));
+        }
+        Some((1.0, u1, u1))
+    }
+
+    /// Solves the update on one stencil (two axes) with spacing `s`: the two-axis
+    /// quadratic at the highest order available, lowering the order when it has no
+    /// causal root, and the one-axis update when no two-axis root is causal.
+    fn solve_pair(&self, x: isize, y: isize, axes: [(isize, isize); 2], rhs: f64, order: u8) -> f64 {
+        let one = |c: (f64, f64, f64)| ((c.1 + rhs) / c.0).max(c.2);
+        let mut best_1d = f64::INFINITY;
+        for ord in (1..=order).rev() {
+            let a1 = self.axis(x, y, axes[0].0, axes[0].1, ord);
+            let a2 = self.axis(x, y, axes[1].0, axes[1].1, ord);
+            match (a1, a2) {
+                (Some(p), Some(q)) => {
+                    let a = p.0 * p.0 + q.0 * q.0;
+                    let b = -2.0 * (p.0 * p.1 + q.0 * q.1);
+                    let c = p.1 * p.1 + q.1 * q.1 - rhs * rhs;
+                    let disc = b * b - 4.0 * a * c;
+                    if disc >= 0.0 {
+                        let u = (-b + disc.sqrt()) / (2.0 * a);
+                        if p.0 * u >= p.1 && q.0 * u >= q.1 {
+                            return u;
+                        }
+                    }
+                    if ord == order {
+                        best_1d = one(p).min(one(q));
+                    }
+                }
+                (Some(p), None) | (None, Some(p)) => return one(p),
+                (None, None) => return f64::INFINITY,
+            }
+        }
+        best_1d
+    }
+}
+
+impl FastMarching {
+    fn update(&self, g: &Grid, x: isize, y: isize, f: f64, s: f64) -> f64 {
+        let order = self.order.clamp(1, 3);
+        let mut u = g.solve_pair(x, y, [(1, 0), (0, 1)], s * f, order);
+        if self.stencil == Stencil::Eight {
+            let d = g.solve_pair(x, y, [(1, 1), (1, -1)], s * std::f64::consts::SQRT_2 * f, order);
+            u = u.min(d);
+        }
+        u
+    }
+}
+
+impl HeightSolver for FastMarching {
+    fn name(&self) -> String {
+        match self.stencil {
+            Stencil::Four => format!("fmm{}", self.order),
+            Stencil::Eight => format!("msfm{}", self.order),
+        }
+    }
+
+    fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
+        p.validate()?;
+        let t0 = Instant::now();
+        let (nx, ny) = (p.nx, p.ny);
+        let n = nx * ny;
+        let mut u = vec![f64::INFINITY; n];
+        let mut state = vec![FAR; n];
+        for k in 0..n {
+            match p.cells[k] {
+                Cell::Reference => {
+                    u[k] = 0.0;
+                    state[k] = REF;
+                }
+                Cell::Outside => state[k] = OUT,
+                Cell::Unknown => {}
+            }
+        }
+        let nbrs: &[(isize, isize)] = match self.stencil {
+            Stencil::Four => &[(1, 0), (-1, 0), (0, 1), (0, -1)],
+            Stencil::Eight => &[(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1)],
+        };
+        let mut heap: BinaryHeap<Reverse<(u64, u32)>> = BinaryHeap::new();
+        let s = p.spacing_um;
+        let (ix, iy) = (nx as isize, ny as isize);
+        let inside = |x: isize, y: isize| x >= 0 && y >= 0 && x < ix && y < iy;
+        let slope = p.slope;
+        // Seed: unknown cells next to a known cell.
+        for k in 0..n {
+            if state[k] != FAR {
+                continue;
+            }
+            let (x, y) = ((k % nx) as isize, (k / nx) as isize);
+            let touches = nbrs.iter().any(|&(dx, dy)| {
+                let (xx, yy) = (x + dx, y + dy);
+                inside(xx, yy) && matches!(state[(yy * ix + xx) as usize], KNOWN | REF)
+            });
+            if touches {
+                let g = Grid { nx: ix, ny: iy, u: &u, state: &state };
+                let v = self.update(&g, x, y, slope[k], s);
+                u[k] = v;
+                state[k] = TRIAL;
+                heap.push(Reverse((v.to_bits(), k as u32)));
+            }
+        }
+        let mut accepted = 0;
+        while let Some(Reverse((bits, k))) = heap.pop() {
+            let k = k as usize;
+            if state[k] == KNOWN || bits != u[k].to_bits() {
+                continue;
+            }
+            state[k] = KNOWN;
+            accepted += 1;
+            let (x, y) = ((k % nx) as isize, (k / nx) as isize);
+            for &(dx, dy) in nbrs {
+                let (xx, yy) = (x + dx, y + dy);
+                if xx < 0 || yy < 0 || xx >= nx as isize || yy >= ny as isize {
+                    continue;
+                }
+                let q = yy as usize * nx + xx as usize;
+                if matches!(state[q], KNOWN | OUT | REF) {
+                    continue;
+                }
+                let g = Grid { nx: nx as isize, ny: ny as isize, u: &u, state: &state };
+                let v = self.update(&g, xx, yy, slope[q], s);
+                if v < u[q] {
+                    u[q] = v;
+                    state[q] = TRIAL;
+                    heap.push(Reverse((v.to_bits(), q as u32)));
+                }
+            }
+        }
+        let mut unreached = 0;
+        for k in 0..n {
+            if p.cells[k] == Cell::Unknown && state[k] != KNOWN {
+                u[k] = f64::NAN;
+                unreached += 1;
+            } else if p.cells[k] == Cell::Outside {
+                u[k] = f64::NAN;
+            }
+        }
+        Ok(Solution {
+            height_um: u,
+            report: SolveReport {
+                solver: self.name(),
+                iterations: accepted,
+                residual_um: 0.0,
+                termination: Termination::Converged,
+                unreached,
+                elapsed: t0.elapsed(),
+            },
+        })
+    }
+}
+
+/// The discrete squared slope `G(u)/s²` of a finished height field at every unknown
+/// cell, with one-sided differences of the given order taken on each axis's smaller
+/// neighbour (the upwind side) and only over causal axes, as the marching update
+/// would; 0 elsewhere. Used by the defect correction of [`DefectCorrected`].
+pub fn discrete_slope_sq(u: &[f64], p: &Problem, order: u8) -> Vec<f64> {
+    let (nx, ny) = (p.nx, p.ny);
+    let state: Vec<u8> = (0..nx * ny)
+        .map(|k| match p.cells[k] {
+            Cell::Outside => OUT,
+            Cell::Reference => REF,
+            Cell::Unknown if u[k].is_finite() => KNOWN,
+            Cell::Unknown => OUT,
+        })
+        .collect();
+    let g = Grid { nx: nx as isize, ny: ny as isize, u, state: &state };
+    let s2 = p.spacing_um * p.spacing_um;
+    (0..nx * ny)
+        .map(|k| {
+            if p.cells[k] != Cell::Unknown || !u[k].is_finite() {
+                return 0.0;
+            }
+            let (x, y) = ((k % nx) as isize, (k / nx) as isize);
+            let mut sum = 0.0;
+            for (dx, dy) in [(1, 0), (0, 1)] {
+                if let Some((a, b, _)) = g.axis(x, y, dx, dy, order) {
+                    let d = a * u[k] - b;
+                    if d > 0.0 {
+                        sum += d * d;
+                    }
+                }
+            }
+            sum / s2
+        })
+        .collect()
+}
+
+/// Fast marching of order `base` made more accurate by defect correction towards the
+/// third-order discretisation (Böhmer, Hemker & Stetter 1984, "The defect correction
+/// approach"): after a solve u, the slope is replaced by
+/// `√(f² + G_base(u) − G_3(u))` and the stable low-order march is repeated, so the
+/// iterates approach the solution of the third-order equations without ever marching
+/// with the (unstable) third-order update.
+#[derive(Debug, Clone, Copy)]
+pub struct DefectCorrected {
+    /// Order of the marching solver (2).
+    pub base: u8,
+    /// Corrections after the first solve.
+    pub corrections: usize,
+}
+
+impl HeightSolver for DefectCorrected {
+    fn name(&self) -> String {
+        format!("fmm{}dc{}", self.base, self.corrections)
+    }
+
+    fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
+        let t0 = Instant::now();
+        let fm = FastMarching { order: self.base, stencil: Stencil::Four };
+        let mut sol = fm.solve(p)?;
+        let mut iterations = sol.report.iterations;
+        let mut change = 0.0f64;
+        for _ in 0..self.corrections {
+            let g_lo = discrete_slope_sq(&sol.height_um, p, self.base);
+            let g_hi = discrete_slope_sq(&sol.height_um, p, 3);
+            let slope: Vec<f64> = (0..p.slope.len())
+                .map(|k| {
+                    if p.cells[k] == Cell::Unknown {
+                        (p.slope[k] * p.slope[k] + g_lo[k] - g_hi[k]).max(0.0).sqrt()
+                    } else {
+                        p.slope[k]
+                    }
+                })
+                .collect();
+            let q = Problem { slope: &slope, ..p.clone() };
+            let next = fm.solve(&q)?;
+            change = next
+                .height_um
+                .iter()
+                .zip(&sol.height_um)
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            iterations += next.report.iterations;
+            sol = next;
+        }
+        sol.report = SolveReport { solver: self.name(), iterations, residual_um: change, elapsed: t0.elapsed(), ..sol.report };
+        Ok(sol)
+    }
+}

@@ -1,0 +1,174 @@
+//! Height from slope magnitude: solvers of the eikonal equation |∇h| = tan α (paper
+//! Eq. 5) with h = 0 on the flat reference, behind one trait.
+//!
+//! * [`fmm`] – fast marching (Sethian 1996; second order: Sethian 1999, "Fast marching
+//!   methods", SIAM Review 41) with first-, second- and third-order one-sided upwind
+//!   differences, on the 4-neighbour stencil or the 8-neighbour multistencil of Hassouna
+//!   & Farag (2007, IEEE TPAMI 29).
+//! * [`fsm`] – first-order fast sweeping (Zhao 2005, Math. Comp. 74).
+//!
+//! A problem is a grid of cells: [`Cell::Reference`] (known, h = 0), [`Cell::Unknown`]
+//! (solve here) or [`Cell::Outside`] (not part of this problem); the slope `tan α` is
+//! dimensionless and the spacing in micrometres, so heights come out in micrometres.
+//! The viscosity solution is the *bump*; polarity is applied by the caller.
+
+pub mod cases;
+pub mod fmm;
+pub mod fsm;
+
+use std::time::Duration;
+
+/// Role of one cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cell {
+    /// Flat reference: h = 0, known.
+    Reference,
+    /// To be solved.
+    Unknown,
+    /// Not part of this problem (left as NaN).
+    Outside,
+}
+
+/// One eikonal problem on a rectangular patch.
+#[derive(Debug, Clone)]
+pub struct Problem<'a> {
+    /// Columns.
+    pub nx: usize,
+    /// Rows.
+    pub ny: usize,
+    /// Sample spacing, µm.
+    pub spacing_um: f64,
+    /// Slope magnitude tan α per cell (finite, ≥ 0 where Unknown).
+    pub slope: &'a [f64],
+    /// Cell roles.
+    pub cells: &'a [Cell],
+}
+
+/// Why a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// Every reachable cell was accepted (marching) or the sweeps converged.
+    Converged,
+    /// The sweep limit was hit before convergence.
+    MaxIterations,
+}
+
+/// What a solve did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SolveReport {
+    /// Solver name.
+    pub solver: String,
+    /// Marching: cells accepted; sweeping: sweeps done.
+    pub iterations: usize,
+    /// Largest change in the last sweep (sweeping), 0 for marching; µm.
+    pub residual_um: f64,
+    /// Why it stopped.
+    pub termination: Termination,
+    /// Cells that no reference could reach (left NaN).
+    pub unreached: usize,
+    /// Wall time.
+    #[serde(with = "secs")]
+    pub elapsed: Duration,
+}
+
+mod secs {
+    pub fn serialize<S: serde::Serializer>(d: &std::time::Duration, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(d.as_secs_f64())
+    }
+}
+
+/// Heights and the report.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// Height per cell, µm (0 on references, NaN outside or unreached).
+    pub height_um: Vec<f64>,
+    /// The report.
+    pub report: SolveReport,
+}
+
+/// Why a problem cannot be solved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    /// Sizes disagree.
+    #[error("slope and cell arrays must both have {0} entries")]
+    Shape(usize),
+    /// A slope is not finite or negative.
+    #[error("slope at cell ({x}, {y}) is {v}: slopes must be finite and non-negative")]
+    BadSlope {
+        /// Column.
+        x: usize,
+        /// Row.
+        y: usize,
+        /// Value.
+        v: f64,
+    },
+    /// No reference cell at all.
+    #[error("no flat reference cell: the height needs h = 0 somewhere (a level background)")]
+    NoReference,
+    /// Spacing not positive.
+    #[error("grid spacing must be positive, got {0} µm")]
+    Spacing(f64),
+}
+
+impl Problem<'_> {
+    /// Checks shapes and values.
+    pub fn validate(&self) -> Result<(), SolverError> {
+        let n = self.nx * self.ny;
+        if self.slope.len() != n || self.cells.len() != n {
+            return Err(SolverError::Shape(n));
+        }
+        if !(self.spacing_um.is_finite() && self.spacing_um > 0.0) {
+            return Err(SolverError::Spacing(self.spacing_um));
+        }
+        let mut any_ref = false;
+        for (k, (&s, &c)) in self.slope.iter().zip(self.cells).enumerate() {
+            match c {
+                Cell::Reference => any_ref = true,
+                Cell::Unknown if !(s.is_finite() && s >= 0.0) => {
+                    return Err(SolverError::BadSlope { x: k % self.nx, y: k / self.nx, v: s });
+                }
+                _ => {}
+            }
+        }
+        if !any_ref && self.cells.contains(&Cell::Unknown) {
+            return Err(SolverError::NoReference);
+        }
+        Ok(())
+    }
+}
+
+/// A height solver.
+pub trait HeightSolver: Send + Sync {
+    /// Short name (`fmm2`, `msfm3`, `fsm1`, …).
+    fn name(&self) -> String;
+    /// Solves one problem.
+    fn solve(&self, p: &Problem) -> Result<Solution, SolverError>;
+}
+
+/// The solvers by name, for `--solver`.
+pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
+    use fmm::{FastMarching, Stencil};
+    let fm = |order, stencil| Some(Box::new(FastMarching { order, stencil }) as Box<dyn HeightSolver>);
+    match name {
+        "fmm1" => fm(1, Stencil::Four),
+        "fmm2" => fm(2, Stencil::Four),
+        "fmm3" => fm(3, Stencil::Four),
+        "msfm1" => fm(1, Stencil::Eight),
+        "msfm2" => fm(2, Stencil::Eight),
+        "msfm3" => fm(3, Stencil::Eight),
+        "fsm1" => Some(Box::new(fsm::FastSweeping::default())),
+        n if n.starts_with("fmm2dc") => {
+            let c: usize = n.trim_start_matches("fmm2dc").parse().ok().filter(|c| (1..=10).contains(c))?;
+            Some(Box::new(fmm::DefectCorrected { base: 2, corrections: c }))
+        }
+        _ => None,
+    }
+}
+
+/// Names accepted by [`by_name`].
+pub const SOLVER_NAMES: [&str; 9] = ["fmm2dc1", "fmm2dc2", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fsm1"];
+
+/// The default solver: second-order fast marching with one defect correction (the most
+/// accurate stable scheme in BENCHMARKS.md).
+pub const DEFAULT_SOLVER: &str = "fmm2dc1";
