@@ -46,7 +46,14 @@ pub fn paper_trig(n: usize, alpha0_deg: f64) -> Case {
             }
         }
     }
-    Case { n, spacing_um: spacing, slope, cells, exact_um: exact, peak_um: a0 * r0 / std::f64::consts::PI }
+    Case {
+        n,
+        spacing_um: spacing,
+        slope,
+        cells,
+        exact_um: exact,
+        peak_um: a0 * r0 / std::f64::consts::PI,
+    }
 }
 
 impl Case {
@@ -55,10 +62,17 @@ impl Case {
         let mut max: f64 = 0.0;
         let mut sq = 0.0;
         for (a, b) in h.iter().zip(&self.exact_um) {
-            let e = if a.is_finite() { (a - b).abs() } else { f64::INFINITY };
+            let e = if a.is_finite() {
+                (a - b).abs()
+            } else {
+                f64::INFINITY
+            };
             max = max.max(e);
             sq += e * e;
         }
-        (max / self.peak_um, (sq / h.len() as f64).sqrt() / self.peak_um)
+        (
+            max / self.peak_um,
+            (sq / h.len() as f64).sqrt() / self.peak_um,
+        )
     }
 }

@@ -15,7 +15,7 @@
 //! smaller value is kept, which removes most of the 4-neighbour scheme's error along
 //! diagonals.
 
-use super::{Cell, HeightSolver, Problem, SolveReport, Solution, SolverError, Termination};
+use super::{Cell, HeightSolver, Problem, Solution, SolveReport, SolverError, Termination};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::time::Instant;
@@ -63,15 +63,6 @@ impl Grid<'_> {
         (self.state[k] == KNOWN || self.state[k] == REF).then(|| self.u[k])
     }
 
-    #[inline]
-    fn computed(&self, x: isize, y: isize) -> Option<f64> {
-        if x < 0 || y < 0 || x >= self.nx || y >= self.ny {
-            return None;
-        }
-        let k = (y * self.nx + x) as usize;
-        (self.state[k] == KNOWN).then(|| self.u[k])
-    }
-
     /// The one-sided coefficients (a, b, u₁) of the best upwind side along (dx, dy).
     #[inline]
     fn axis(&self, x: isize, y: isize, dx: isize, dy: isize, order: u8) -> Option<(f64, f64, f64)> {
@@ -80,15 +71,25 @@ impl Grid<'_> {
             Some((u1, s))
         };
         let (u1, s) = match (side(1), side(-1)) {
-            (Some(a), Some(b)) => if a.0 <= b.0 { a } else { b },
+            (Some(a), Some(b)) => {
+                if a.0 <= b.0 {
+                    a
+                } else {
+                    b
+                }
+            }
             (Some(a), None) | (None, Some(a)) => a,
             (None, None) => return None,
         };
         if order >= 2
-            && let Some(u2) = self.known(x + 2 * s * dx, y + 2 * s * dy).filter(|&u2| u2 <= u1)
+            && let Some(u2) = self
+                .known(x + 2 * s * dx, y + 2 * s * dy)
+                .filter(|&u2| u2 <= u1)
         {
             if order >= 3
-                && let Some(u3) = self.known(x + 3 * s * dx, y + 3 * s * dy).filter(|&u3| u3 <= u2)
+                && let Some(u3) = self
+                    .known(x + 3 * s * dx, y + 3 * s * dy)
+                    .filter(|&u3| u3 <= u2)
             {
                 return Some((11.0 / 6.0, (18.0 * u1 - 9.0 * u2 + 2.0 * u3) / 6.0, u1));
             }
@@ -100,7 +101,14 @@ impl Grid<'_> {
     /// Solves the update on one stencil (two axes) with spacing `s`: the two-axis
     /// quadratic at the highest order available, lowering the order when it has no
     /// causal root, and the one-axis update when no two-axis root is causal.
-    fn solve_pair(&self, x: isize, y: isize, axes: [(isize, isize); 2], rhs: f64, order: u8) -> f64 {
+    fn solve_pair(
+        &self,
+        x: isize,
+        y: isize,
+        axes: [(isize, isize); 2],
+        rhs: f64,
+        order: u8,
+    ) -> f64 {
         let one = |c: (f64, f64, f64)| ((c.1 + rhs) / c.0).max(c.2);
         let mut best_1d = f64::INFINITY;
         for ord in (1..=order).rev() {
@@ -135,7 +143,13 @@ impl FastMarching {
         let order = self.order.clamp(1, 3);
         let mut u = g.solve_pair(x, y, [(1, 0), (0, 1)], s * f, order);
         if self.stencil == Stencil::Eight {
-            let d = g.solve_pair(x, y, [(1, 1), (1, -1)], s * std::f64::consts::SQRT_2 * f, order);
+            let d = g.solve_pair(
+                x,
+                y,
+                [(1, 1), (1, -1)],
+                s * std::f64::consts::SQRT_2 * f,
+                order,
+            );
             u = u.min(d);
         }
         u
@@ -169,7 +183,16 @@ impl HeightSolver for FastMarching {
         }
         let nbrs: &[(isize, isize)] = match self.stencil {
             Stencil::Four => &[(1, 0), (-1, 0), (0, 1), (0, -1)],
-            Stencil::Eight => &[(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (1, -1), (-1, 1)],
+            Stencil::Eight => &[
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (-1, -1),
+                (1, -1),
+                (-1, 1),
+            ],
         };
         let mut heap: BinaryHeap<Reverse<(u64, u32)>> = BinaryHeap::new();
         let s = p.spacing_um;
@@ -187,7 +210,12 @@ impl HeightSolver for FastMarching {
                 inside(xx, yy) && matches!(state[(yy * ix + xx) as usize], KNOWN | REF)
             });
             if touches {
-                let g = Grid { nx: ix, ny: iy, u: &u, state: &state };
+                let g = Grid {
+                    nx: ix,
+                    ny: iy,
+                    u: &u,
+                    state: &state,
+                };
                 let v = self.update(&g, x, y, slope[k], s);
                 u[k] = v;
                 state[k] = TRIAL;
@@ -212,7 +240,12 @@ impl HeightSolver for FastMarching {
                 if matches!(state[q], KNOWN | OUT | REF) {
                     continue;
                 }
-                let g = Grid { nx: nx as isize, ny: ny as isize, u: &u, state: &state };
+                let g = Grid {
+                    nx: nx as isize,
+                    ny: ny as isize,
+                    u: &u,
+                    state: &state,
+                };
                 let v = self.update(&g, xx, yy, slope[q], s);
                 if v < u[q] {
                     u[q] = v;
@@ -258,7 +291,12 @@ pub fn discrete_slope_sq(u: &[f64], p: &Problem, order: u8) -> Vec<f64> {
             Cell::Unknown => OUT,
         })
         .collect();
-    let g = Grid { nx: nx as isize, ny: ny as isize, u, state: &state };
+    let g = Grid {
+        nx: nx as isize,
+        ny: ny as isize,
+        u,
+        state: &state,
+    };
     let s2 = p.spacing_um * p.spacing_um;
     (0..nx * ny)
         .map(|k| {
@@ -301,7 +339,10 @@ impl HeightSolver for DefectCorrected {
 
     fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
         let t0 = Instant::now();
-        let fm = FastMarching { order: self.base, stencil: Stencil::Four };
+        let fm = FastMarching {
+            order: self.base,
+            stencil: Stencil::Four,
+        };
         let mut sol = fm.solve(p)?;
         let mut iterations = sol.report.iterations;
         let mut change = 0.0f64;
@@ -311,13 +352,18 @@ impl HeightSolver for DefectCorrected {
             let slope: Vec<f64> = (0..p.slope.len())
                 .map(|k| {
                     if p.cells[k] == Cell::Unknown {
-                        (p.slope[k] * p.slope[k] + g_lo[k] - g_hi[k]).max(0.0).sqrt()
+                        (p.slope[k] * p.slope[k] + g_lo[k] - g_hi[k])
+                            .max(0.0)
+                            .sqrt()
                     } else {
                         p.slope[k]
                     }
                 })
                 .collect();
-            let q = Problem { slope: &slope, ..p.clone() };
+            let q = Problem {
+                slope: &slope,
+                ..p.clone()
+            };
             let next = fm.solve(&q)?;
             change = next
                 .height_um
@@ -329,7 +375,13 @@ impl HeightSolver for DefectCorrected {
             iterations += next.report.iterations;
             sol = next;
         }
-        sol.report = SolveReport { solver: self.name(), iterations, residual_um: change, elapsed: t0.elapsed(), ..sol.report };
+        sol.report = SolveReport {
+            solver: self.name(),
+            iterations,
+            residual_um: change,
+            elapsed: t0.elapsed(),
+            ..sol.report
+        };
         Ok(sol)
     }
 }

@@ -3,7 +3,7 @@
 //! scheme in the four alternating orderings, repeated until the largest change in a
 //! full round falls below `tolerance_um`.
 
-use super::{Cell, HeightSolver, Problem, SolveReport, Solution, SolverError, Termination};
+use super::{Cell, HeightSolver, Problem, Solution, SolveReport, SolverError, Termination};
 use std::time::Instant;
 
 /// Fast sweeping settings.
@@ -17,7 +17,10 @@ pub struct FastSweeping {
 
 impl Default for FastSweeping {
     fn default() -> Self {
-        Self { tolerance_um: 1e-9, max_rounds: 200 }
+        Self {
+            tolerance_um: 1e-9,
+            max_rounds: 200,
+        }
     }
 }
 
@@ -30,13 +33,27 @@ impl HeightSolver for FastSweeping {
         p.validate()?;
         let t0 = Instant::now();
         let (nx, ny, s) = (p.nx, p.ny, p.spacing_um);
-        let mut u: Vec<f64> = p.cells.iter().map(|c| if *c == Cell::Reference { 0.0 } else { f64::INFINITY }).collect();
+        let mut u: Vec<f64> = p
+            .cells
+            .iter()
+            .map(|c| {
+                if *c == Cell::Reference {
+                    0.0
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
         let at = |u: &[f64], x: isize, y: isize| -> f64 {
             if x < 0 || y < 0 || x >= nx as isize || y >= ny as isize {
                 return f64::INFINITY;
             }
             let k = y as usize * nx + x as usize;
-            if p.cells[k] == Cell::Outside { f64::INFINITY } else { u[k] }
+            if p.cells[k] == Cell::Outside {
+                f64::INFINITY
+            } else {
+                u[k]
+            }
         };
         let mut rounds = 0;
         let mut change = f64::INFINITY;
@@ -63,7 +80,11 @@ impl HeightSolver for FastSweeping {
                             0.5 * (a + b + (2.0 * r * r - (a - b) * (a - b)).sqrt())
                         };
                         if cand < u[k] {
-                            let d = if u[k].is_finite() { u[k] - cand } else { f64::INFINITY };
+                            let d = if u[k].is_finite() {
+                                u[k] - cand
+                            } else {
+                                f64::INFINITY
+                            };
                             change = change.max(d);
                             u[k] = cand;
                         }
@@ -90,7 +111,11 @@ impl HeightSolver for FastSweeping {
                 solver: self.name(),
                 iterations: rounds * 4,
                 residual_um: change,
-                termination: if change <= self.tolerance_um { Termination::Converged } else { Termination::MaxIterations },
+                termination: if change <= self.tolerance_um {
+                    Termination::Converged
+                } else {
+                    Termination::MaxIterations
+                },
                 unreached,
                 elapsed: t0.elapsed(),
             },

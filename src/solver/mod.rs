@@ -73,7 +73,10 @@ pub struct SolveReport {
 }
 
 mod secs {
-    pub fn serialize<S: serde::Serializer>(d: &std::time::Duration, s: S) -> Result<S::Ok, S::Error> {
+    pub fn serialize<S: serde::Serializer>(
+        d: &std::time::Duration,
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
         s.serialize_f64(d.as_secs_f64())
     }
 }
@@ -126,7 +129,11 @@ impl Problem<'_> {
             match c {
                 Cell::Reference => any_ref = true,
                 Cell::Unknown if !(s.is_finite() && s >= 0.0) => {
-                    return Err(SolverError::BadSlope { x: k % self.nx, y: k / self.nx, v: s });
+                    return Err(SolverError::BadSlope {
+                        x: k % self.nx,
+                        y: k / self.nx,
+                        v: s,
+                    });
                 }
                 _ => {}
             }
@@ -149,7 +156,8 @@ pub trait HeightSolver: Send + Sync {
 /// The solvers by name, for `--solver`.
 pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
     use fmm::{FastMarching, Stencil};
-    let fm = |order, stencil| Some(Box::new(FastMarching { order, stencil }) as Box<dyn HeightSolver>);
+    let fm =
+        |order, stencil| Some(Box::new(FastMarching { order, stencil }) as Box<dyn HeightSolver>);
     match name {
         "fmm1" => fm(1, Stencil::Four),
         "fmm2" => fm(2, Stencil::Four),
@@ -159,15 +167,24 @@ pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
         "msfm3" => fm(3, Stencil::Eight),
         "fsm1" => Some(Box::new(fsm::FastSweeping::default())),
         n if n.starts_with("fmm2dc") => {
-            let c: usize = n.trim_start_matches("fmm2dc").parse().ok().filter(|c| (1..=10).contains(c))?;
-            Some(Box::new(fmm::DefectCorrected { base: 2, corrections: c }))
+            let c: usize = n
+                .trim_start_matches("fmm2dc")
+                .parse()
+                .ok()
+                .filter(|c| (1..=10).contains(c))?;
+            Some(Box::new(fmm::DefectCorrected {
+                base: 2,
+                corrections: c,
+            }))
         }
         _ => None,
     }
 }
 
 /// Names accepted by [`by_name`].
-pub const SOLVER_NAMES: [&str; 9] = ["fmm2dc1", "fmm2dc2", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fsm1"];
+pub const SOLVER_NAMES: [&str; 9] = [
+    "fmm2dc1", "fmm2dc2", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fsm1",
+];
 
 /// The default solver: second-order fast marching with one defect correction (the most
 /// accurate stable scheme in BENCHMARKS.md).

@@ -1,0 +1,215 @@
+//! `reconstruct`: from one one-shot BRDF image (or an angle field) to the inclination
+//! map α = θ/2 and the height map.
+
+use clap::Parser;
+use oneshot_brdf::reconstruct::height::Polarity;
+use oneshot_brdf::reconstruct::input::parse_pixel_size_um;
+use oneshot_brdf::reconstruct::job::{AngleKind, AngleUnit, ReconstructJob, Source};
+use oneshot_brdf::system::SystemDefinition;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Reconstruct the inclination map and the 3D height of a shiny surface from one image.
+///
+/// The image's hue gives the reflected ray's angle θ through the calibration (fit.json
+/// from gonio-calibrate); the inclination is α = θ/2 and the height solves
+/// |∇h| = tan α (the paper's Eq. 5) with h = 0 on the level background. Only the slope's
+/// magnitude is measured, so a bump and a dent look alike: features are bumps unless
+/// --polarity dent or --dent X,Y says otherwise.
+///
+/// Writes into DIR: height.tiff (float32 µm, NaN invalid), inclination.tiff (float32
+/// α degrees), height.png and inclination.png (colour maps with a scale bar),
+/// surface.ply (mesh, µm) and summary.json (features: peak, volume, footprint, max
+/// inclination, edge contact angle; timings).
+///
+/// Examples:
+///   reconstruct --calib calib-data/calibration/fit.json calib-data/samples/convex-37um.png -o out/convex
+///   reconstruct --angle-field theta.tiff --angle-unit deg --pixel-size 9.41um -o out/field
+#[derive(Parser, Debug)]
+#[command(version, about, long_about)]
+struct Args {
+    /// RGB image (8/16-bit PNG or TIFF).
+    #[arg(
+        value_name = "IMAGE",
+        required_unless_present = "angle_field",
+        conflicts_with = "angle_field"
+    )]
+    image: Option<PathBuf>,
+    /// Calibration from gonio-calibrate (needed with IMAGE).
+    #[arg(long, value_name = "fit.json", required_unless_present = "angle_field")]
+    calib: Option<PathBuf>,
+    /// Reconstruct from an angle field instead (float TIFF, CSV grid or .npy; NaN = invalid).
+    #[arg(long, value_name = "FILE")]
+    angle_field: Option<PathBuf>,
+    /// Whether the angle field holds θ (ray angle) or α (inclination).
+    #[arg(long, value_enum, default_value = "theta")]
+    angle_kind: AngleKind,
+    /// Unit of the angle field.
+    #[arg(long, value_enum, default_value = "deg")]
+    angle_unit: AngleUnit,
+    /// Pixel size at the object: 4.7um, 4.7µm, 0.0047mm (a bare number means µm).
+    /// Default: the calibration's system (images), the TIFF's recorded size, or 4.7 µm.
+    #[arg(long, value_name = "SIZE")]
+    pixel_size: Option<String>,
+    /// A system definition the calibration must match.
+    #[arg(long, value_name = "FILE")]
+    system: Option<PathBuf>,
+    /// Output folder.
+    #[arg(short = 'o', long = "out", value_name = "DIR")]
+    out: PathBuf,
+    /// Height solver: fmm2dc1 (default, most accurate), fmm2dc2, fmm2, fmm1, fmm3, msfm2, fsm1.
+    #[arg(long, default_value = oneshot_brdf::solver::DEFAULT_SOLVER)]
+    solver: String,
+    /// Polarity of every feature.
+    #[arg(long, value_enum, default_value = "bump")]
+    polarity: PolarityArg,
+    /// A pixel X,Y inside a feature whose polarity is the opposite (repeatable).
+    #[arg(long, value_name = "X,Y")]
+    dent: Vec<String>,
+    /// Only the inclination map: skip the height solve.
+    #[arg(long)]
+    inclination_only: bool,
+    /// Angle fields: θ at or below which a pixel is flat background, degrees.
+    #[arg(long, default_value_t = 1e-6)]
+    flat_theta_deg: f64,
+    /// The image is sRGB-encoded (decode before reading the hue).
+    #[arg(long)]
+    srgb: bool,
+    /// Do not write the PLY mesh.
+    #[arg(long)]
+    no_mesh: bool,
+    /// Refuse inputs that would need more memory than this, MiB.
+    #[arg(long, default_value_t = 8192)]
+    max_memory_mib: u64,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum PolarityArg {
+    Bump,
+    Dent,
+}
+
+fn parse_xy(s: &str) -> Result<[usize; 2], String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("--dent {s:?}: expected X,Y in pixels"))?;
+    match (x.trim().parse(), y.trim().parse()) {
+        (Ok(x), Ok(y)) => Ok([x, y]),
+        _ => Err(format!("--dent {s:?}: expected X,Y in whole pixels")),
+    }
+}
+
+fn main() -> ExitCode {
+    let a = Args::parse();
+    let run = || -> Result<_, String> {
+        let pixel_um = a
+            .pixel_size
+            .as_deref()
+            .map(parse_pixel_size_um)
+            .transpose()
+            .map_err(|e| e.to_string())?;
+        let system = a
+            .system
+            .as_deref()
+            .map(SystemDefinition::load)
+            .transpose()
+            .map_err(|e| e.to_string())?;
+        let dents = a
+            .dent
+            .iter()
+            .map(|s| parse_xy(s))
+            .collect::<Result<Vec<_>, _>>()?;
+        if !(a.flat_theta_deg.is_finite() && a.flat_theta_deg >= 0.0) {
+            return Err(format!(
+                "--flat-theta-deg must be ≥ 0, got {}",
+                a.flat_theta_deg
+            ));
+        }
+        let source = match (&a.image, &a.angle_field) {
+            (Some(img), None) => Source::Image {
+                path: img.clone(),
+                fit: a.calib.clone().ok_or("IMAGE needs --calib fit.json")?,
+                srgb: a.srgb,
+            },
+            (None, Some(f)) => Source::AngleField {
+                path: f.clone(),
+                kind: a.angle_kind,
+                unit: a.angle_unit,
+            },
+            _ => return Err("give an IMAGE with --calib, or --angle-field FILE".into()),
+        };
+        let job = ReconstructJob {
+            source,
+            pixel_um,
+            system,
+            out_dir: a.out.clone(),
+            solver: a.solver.clone(),
+            polarity: match a.polarity {
+                PolarityArg::Bump => Polarity::Bump,
+                PolarityArg::Dent => Polarity::Dent,
+            },
+            dents,
+            inclination_only: a.inclination_only,
+            flat_theta_deg: a.flat_theta_deg,
+            max_memory_mib: a.max_memory_mib,
+            mesh: !a.no_mesh,
+        };
+        job.run().map_err(|e| e.to_string())
+    };
+    match run() {
+        Ok(r) => {
+            for w in &r.warnings {
+                eprintln!("warning: {w}");
+            }
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
+            } else {
+                let t = &r.timings;
+                println!(
+                    "{}: {}×{} px at {:.3} µm, max inclination {:.3}°, {} feature(s); decode {:.3} s, angle {:.3} s, height {:.3} s, write {:.3} s",
+                    r.input,
+                    r.size_px[0],
+                    r.size_px[1],
+                    r.pixel_um,
+                    r.max_inclination_deg,
+                    r.features.len(),
+                    t.decode_s,
+                    t.angle_s,
+                    t.height_s,
+                    t.write_s
+                );
+                if !r.features.is_empty() {
+                    println!(
+                        "  #  peak µm   volume mm³   footprint mm²  max α°   edge α°  polarity"
+                    );
+                    for f in &r.features {
+                        println!(
+                            "  {:<2} {:>8.3} {:>12.6} {:>14.4} {:>7.3} {:>9.3}  {:?}",
+                            f.label,
+                            f.peak_height_um,
+                            f.volume_um3 * 1e-9,
+                            f.footprint_mm2,
+                            f.max_inclination_deg,
+                            f.edge_contact_angle_deg,
+                            f.polarity
+                        );
+                    }
+                }
+                for (k, v) in &r.invalid_px {
+                    println!("  invalid pixels ({k}): {v}");
+                }
+                for f in &r.files {
+                    println!("  wrote {}", f.display());
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

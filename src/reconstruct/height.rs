@@ -1,0 +1,399 @@
+//! From the ray-angle field to the height map, touching only what the scene needs.
+//!
+//! The flat reference is the level background: pixels with θ at or below the flat
+//! threshold that connect (4-neighbour) to the frame border; h = 0 there. Everything
+//! else splits into 8-connected features; each is solved on its own bounding box plus a
+//! margin, in parallel (rayon), with the other features' pixels left out, so the cost
+//! grows with the features' area, not the frame's. Invalid pixels inside a feature get
+//! θ filled smoothly (iterated neighbour means) before solving and NaN heights after.
+//! Eq. (5) cannot tell a bump from a dent: each feature's polarity is chosen by the
+//! caller. Heights µm, angles degrees.
+
+use crate::grid::Grid;
+use crate::solver::{Cell, HeightSolver, Problem, SolveReport, SolverError};
+use rayon::prelude::*;
+
+/// Bump or dent for one feature.
+pub use crate::scene::Polarity;
+
+/// One feature's measurements.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FeatureSummary {
+    /// Label, from 1.
+    pub label: usize,
+    /// Bounding box `[x0, y0, x1, y1]`, pixels, inclusive.
+    pub bbox_px: [usize; 4],
+    /// Polarity used.
+    pub polarity: Polarity,
+    /// Largest |height|, µm.
+    pub peak_height_um: f64,
+    /// Pixel of the peak `[x, y]`.
+    pub peak_px: [usize; 2],
+    /// Volume above (bump) or below (dent) the reference, µm³.
+    pub volume_um3: f64,
+    /// Footprint area, mm².
+    pub footprint_mm2: f64,
+    /// Largest inclination α, degrees.
+    pub max_inclination_deg: f64,
+    /// Mean inclination along the feature's edge (its contact angle), degrees.
+    pub edge_contact_angle_deg: f64,
+    /// Invalid pixels filled before solving.
+    pub filled_px: usize,
+    /// The solver's report.
+    pub solve: SolveReport,
+}
+
+/// Heights and per-feature results.
+#[derive(Debug, Clone)]
+pub struct HeightResult {
+    /// Height, µm (NaN where the angle was invalid).
+    pub height_um: Grid<f64>,
+    /// Feature summaries.
+    pub features: Vec<FeatureSummary>,
+    /// Pixels in the level background.
+    pub background_px: usize,
+    /// Median α of non-flat border pixels when most of the border is not flat, degrees:
+    /// the reference is probably tilted.
+    pub background_tilt_deg: Option<f64>,
+}
+
+/// Why heights could not be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum HeightError {
+    /// No background.
+    #[error(
+        "no level background touches the frame border (θ ≤ {flat_deg:.4}° nowhere on it): Eq. (5) needs h = 0 on a flat reference; level the part or image a larger field"
+    )]
+    NoBackground {
+        /// Flat threshold.
+        flat_deg: f64,
+    },
+    /// The solver failed.
+    #[error("solver: {0}")]
+    Solver(#[from] SolverError),
+}
+
+/// Settings of the height stage.
+pub struct HeightParams<'a> {
+    /// θ at or below which a pixel is flat, degrees.
+    pub flat_theta_deg: f64,
+    /// Solver.
+    pub solver: &'a dyn HeightSolver,
+    /// Polarity of a feature, given its label and pixel list.
+    pub polarity: &'a (dyn Fn(usize, &[usize]) -> Polarity + Sync),
+    /// Margin around each feature's bounding box, pixels.
+    pub margin_px: usize,
+}
+
+fn label_background(theta: &Grid<f64>, flat: f64) -> Vec<bool> {
+    let (nx, ny) = (theta.nx(), theta.ny());
+    let d = theta.data();
+    let is_flat = |k: usize| d[k] <= flat;
+    let mut bg = vec![false; nx * ny];
+    let mut stack: Vec<usize> = Vec::new();
+    for x in 0..nx {
+        stack.push(x);
+        stack.push((ny - 1) * nx + x);
+    }
+    for y in 0..ny {
+        stack.push(y * nx);
+        stack.push(y * nx + nx - 1);
+    }
+    while let Some(k) = stack.pop() {
+        if bg[k] || !is_flat(k) {
+            continue;
+        }
+        bg[k] = true;
+        let (x, y) = (k % nx, k / nx);
+        if x > 0 {
+            stack.push(k - 1)
+        }
+        if x + 1 < nx {
+            stack.push(k + 1)
+        }
+        if y > 0 {
+            stack.push(k - nx)
+        }
+        if y + 1 < ny {
+            stack.push(k + nx)
+        }
+    }
+    bg
+}
+
+/// 8-connected components of the non-background pixels; labels from 1.
+fn label_features(bg: &[bool], nx: usize, ny: usize) -> (Vec<u32>, Vec<Vec<usize>>) {
+    let mut label = vec![0u32; nx * ny];
+    let mut comps: Vec<Vec<usize>> = Vec::new();
+    for start in 0..nx * ny {
+        if bg[start] || label[start] != 0 {
+            continue;
+        }
+        let id = comps.len() as u32 + 1;
+        let mut pix = Vec::new();
+        let mut stack = vec![start];
+        label[start] = id;
+        while let Some(k) = stack.pop() {
+            pix.push(k);
+            let (x, y) = ((k % nx) as i64, (k / nx) as i64);
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (xx, yy) = (x + dx, y + dy);
+                    if xx < 0 || yy < 0 || xx >= nx as i64 || yy >= ny as i64 {
+                        continue;
+                    }
+                    let q = yy as usize * nx + xx as usize;
+                    if !bg[q] && label[q] == 0 {
+                        label[q] = id;
+                        stack.push(q);
+                    }
+                }
+            }
+        }
+        comps.push(pix);
+    }
+    (label, comps)
+}
+
+/// Solves every feature of the θ field (degrees, NaN invalid).
+pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, HeightError> {
+    let (nx, ny, pix_um) = (theta_deg.nx(), theta_deg.ny(), theta_deg.pixel_um());
+    let bg = label_background(theta_deg, p.flat_theta_deg);
+    let background_px = bg.iter().filter(|b| **b).count();
+    let (label, comps) = label_features(&bg, nx, ny);
+    if background_px == 0 && !comps.is_empty() {
+        return Err(HeightError::NoBackground {
+            flat_deg: p.flat_theta_deg,
+        });
+    }
+    let border: Vec<usize> = (0..nx)
+        .flat_map(|x| [x, (ny - 1) * nx + x])
+        .chain((0..ny).flat_map(|y| [y * nx, y * nx + nx - 1]))
+        .collect();
+    let non_flat: Vec<f64> = border
+        .iter()
+        .filter(|&&k| !bg[k] && theta_deg.data()[k].is_finite())
+        .map(|&k| theta_deg.data()[k] / 2.0)
+        .collect();
+    let background_tilt_deg = (non_flat.len() * 2 > border.len()).then(|| {
+        let mut v = non_flat.clone();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    });
+    let results: Vec<Result<FeatureOut, HeightError>> = comps
+        .par_iter()
+        .enumerate()
+        .map(|(i, pix)| solve_feature(theta_deg, &bg, &label, i + 1, pix, p))
+        .collect();
+    let mut height = Grid::filled(nx, ny, pix_um, 0.0f64);
+    let mut features = Vec::with_capacity(results.len());
+    for r in results {
+        let (vals, summary) = r?;
+        for (k, v) in vals {
+            height.data_mut()[k] = v;
+        }
+        features.push(summary);
+    }
+    Ok(HeightResult {
+        height_um: height,
+        features,
+        background_px,
+        background_tilt_deg,
+    })
+}
+
+/// Heights of one feature's pixels (frame index, µm) and its summary.
+type FeatureOut = (Vec<(usize, f64)>, FeatureSummary);
+
+fn solve_feature(
+    theta: &Grid<f64>,
+    bg: &[bool],
+    label: &[u32],
+    id: usize,
+    pix: &[usize],
+    p: &HeightParams,
+) -> Result<FeatureOut, HeightError> {
+    let (nx, ny) = (theta.nx(), theta.ny());
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+    for &k in pix {
+        let (x, y) = (k % nx, k / nx);
+        x0 = x0.min(x);
+        y0 = y0.min(y);
+        x1 = x1.max(x);
+        y1 = y1.max(y);
+    }
+    let m = p.margin_px;
+    let (cx0, cy0, cx1, cy1) = (
+        x0.saturating_sub(m),
+        y0.saturating_sub(m),
+        (x1 + m).min(nx - 1),
+        (y1 + m).min(ny - 1),
+    );
+    let (w, h) = (cx1 - cx0 + 1, cy1 - cy0 + 1);
+    let mut cells = vec![Cell::Outside; w * h];
+    let mut slope = vec![0.0; w * h];
+    let mut valid = vec![true; w * h];
+    for j in 0..h {
+        for i in 0..w {
+            let k = (cy0 + j) * nx + cx0 + i;
+            let c = j * w + i;
+            if bg[k] {
+                cells[c] = Cell::Reference;
+            } else if label[k] as usize == id {
+                cells[c] = Cell::Unknown;
+                let t = theta.data()[k];
+                if t.is_finite() {
+                    slope[c] = (t.to_radians() / 2.0).tan();
+                } else {
+                    valid[c] = false;
+                }
+            }
+        }
+    }
+    let filled_px = fill_invalid(&mut slope, &valid, &cells, w, h);
+    let prob = Problem {
+        nx: w,
+        ny: h,
+        spacing_um: theta.pixel_um(),
+        slope: &slope,
+        cells: &cells,
+    };
+    let sol = p.solver.solve(&prob)?;
+    let pol = (p.polarity)(id, pix);
+    let sign = if pol == Polarity::Dent { -1.0 } else { 1.0 };
+    let area_um2 = theta.pixel_um() * theta.pixel_um();
+    let (mut peak, mut peak_px, mut vol, mut max_alpha) = (0.0f64, [x0, y0], 0.0, 0.0f64);
+    let (mut edge_sum, mut edge_n) = (0.0, 0usize);
+    let mut out = Vec::with_capacity(pix.len());
+    for &k in pix {
+        let (x, y) = (k % nx, k / nx);
+        let c = (y - cy0) * w + (x - cx0);
+        let hv = sol.height_um[c];
+        let v = if valid[c] && hv.is_finite() {
+            sign * hv
+        } else {
+            f64::NAN
+        };
+        out.push((k, v));
+        if v.is_finite() {
+            vol += hv * area_um2;
+            if hv > peak {
+                peak = hv;
+                peak_px = [x, y];
+            }
+        }
+        if valid[c] {
+            let a = slope[c].atan().to_degrees();
+            max_alpha = max_alpha.max(a);
+            let touches_bg = [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
+                .iter()
+                .any(|(dx, dy)| {
+                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                    xx >= 0
+                        && yy >= 0
+                        && xx < nx as i64
+                        && yy < ny as i64
+                        && bg[yy as usize * nx + xx as usize]
+                });
+            if touches_bg {
+                edge_sum += a;
+                edge_n += 1;
+            }
+        }
+    }
+    let summary = FeatureSummary {
+        label: id,
+        bbox_px: [x0, y0, x1, y1],
+        polarity: pol,
+        peak_height_um: peak,
+        peak_px,
+        volume_um3: vol,
+        footprint_mm2: pix.len() as f64 * area_um2 * 1e-6,
+        max_inclination_deg: max_alpha,
+        edge_contact_angle_deg: if edge_n > 0 {
+            edge_sum / edge_n as f64
+        } else {
+            0.0
+        },
+        filled_px,
+        solve: sol.report,
+    };
+    Ok((out, summary))
+}
+
+/// Fills invalid unknown cells with the mean of their filled neighbours, iterated until
+/// nothing changes (a discrete harmonic fill); returns how many were filled.
+fn fill_invalid(slope: &mut [f64], valid: &[bool], cells: &[Cell], w: usize, h: usize) -> usize {
+    let holes: Vec<usize> = (0..w * h)
+        .filter(|&c| cells[c] == Cell::Unknown && !valid[c])
+        .collect();
+    if holes.is_empty() {
+        return 0;
+    }
+    let mut known: Vec<bool> = (0..w * h)
+        .map(|c| cells[c] == Cell::Reference || (cells[c] == Cell::Unknown && valid[c]))
+        .collect();
+    // Grow inwards first so every hole has a value, then relax.
+    let mut pending = holes.clone();
+    while !pending.is_empty() {
+        let mut next = Vec::new();
+        let mut newly = Vec::new();
+        for &c in &pending {
+            let (x, y) = (c % w, c / w);
+            let (mut s, mut n) = (0.0, 0);
+            for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                if xx >= 0
+                    && yy >= 0
+                    && xx < w as i64
+                    && yy < h as i64
+                    && known[yy as usize * w + xx as usize]
+                {
+                    s += slope[yy as usize * w + xx as usize];
+                    n += 1;
+                }
+            }
+            if n > 0 {
+                newly.push((c, s / n as f64));
+            } else {
+                next.push(c);
+            }
+        }
+        if newly.is_empty() {
+            break;
+        }
+        for (c, v) in newly {
+            slope[c] = v;
+            known[c] = true;
+        }
+        pending = next;
+    }
+    for _ in 0..200 {
+        let mut change: f64 = 0.0;
+        for &c in &holes {
+            let (x, y) = (c % w, c / w);
+            let (mut s, mut n) = (0.0, 0);
+            for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+                let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                if xx >= 0
+                    && yy >= 0
+                    && xx < w as i64
+                    && yy < h as i64
+                    && cells[yy as usize * w + xx as usize] != Cell::Outside
+                {
+                    s += slope[yy as usize * w + xx as usize];
+                    n += 1;
+                }
+            }
+            if n > 0 {
+                let v = s / n as f64;
+                change = change.max((v - slope[c]).abs());
+                slope[c] = v;
+            }
+        }
+        if change < 1e-12 {
+            break;
+        }
+    }
+    holes.len()
+}

@@ -1,0 +1,243 @@
+//! Inputs of `reconstruct` besides images: angle fields (θ or α, degrees or radians)
+//! from a float TIFF, a CSV grid or a NumPy `.npy` file, and pixel sizes with units.
+//! NaN marks an invalid pixel.
+
+use crate::grid::Grid;
+use std::path::Path;
+
+/// Why an input is unusable.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    /// Cannot read.
+    #[error("cannot read {path}: {msg}")]
+    Read {
+        /// File.
+        path: String,
+        /// Cause.
+        msg: String,
+    },
+    /// Bad content.
+    #[error("{path}: {msg}")]
+    Content {
+        /// File.
+        path: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A bad pixel size.
+    #[error(
+        "pixel size {0:?}: expected a positive number with an optional unit um, µm or mm (a bare number means µm)"
+    )]
+    PixelSize(String),
+}
+
+/// Parses `4.7um`, `4.7 µm`, `0.0047mm` or `4.7` (µm) into micrometres.
+pub fn parse_pixel_size_um(s: &str) -> Result<f64, InputError> {
+    let t = s.trim();
+    let (num, scale) = if let Some(v) = t.strip_suffix("mm") {
+        (v, 1000.0)
+    } else if let Some(v) = t
+        .strip_suffix("µm")
+        .or_else(|| t.strip_suffix("um"))
+        .or_else(|| t.strip_suffix("μm"))
+    {
+        (v, 1.0)
+    } else {
+        (t, 1.0)
+    };
+    match num.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
+        _ => Err(InputError::PixelSize(s.to_string())),
+    }
+}
+
+/// Reads a grid of floats from `.tif/.tiff`, `.csv` or `.npy` (by extension).
+pub fn read_field(path: &Path) -> Result<Grid<f64>, InputError> {
+    let p = path.display().to_string();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    match ext.as_str() {
+        "tif" | "tiff" => crate::imageio::read_f32_tiff(path)
+            .map(|g| g.map_par(|v| *v as f64))
+            .map_err(|e| InputError::Read {
+                path: p,
+                msg: e.to_string(),
+            }),
+        "csv" | "txt" => read_csv(path),
+        "npy" => read_npy(path),
+        _ => Err(InputError::Content {
+            path: p,
+            msg: "unknown angle-field format: use .tiff (float32/64), .csv or .npy".into(),
+        }),
+    }
+}
+
+fn read_csv(path: &Path) -> Result<Grid<f64>, InputError> {
+    let p = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::Read {
+        path: p.clone(),
+        msg: e.to_string(),
+    })?;
+    let mut data = Vec::new();
+    let mut nx = 0;
+    let mut ny = 0;
+    for (k, line) in text.lines().enumerate() {
+        if line.trim().is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let row: Result<Vec<f64>, _> = line
+            .split(',')
+            .map(|v| {
+                let v = v.trim();
+                if v.eq_ignore_ascii_case("nan") || v.is_empty() {
+                    Ok(f64::NAN)
+                } else {
+                    v.parse::<f64>()
+                }
+            })
+            .collect();
+        let row = row.map_err(|_| InputError::Content {
+            path: p.clone(),
+            msg: format!("line {}: not a comma-separated row of numbers", k + 1),
+        })?;
+        if ny == 0 {
+            nx = row.len();
+        } else if row.len() != nx {
+            return Err(InputError::Content {
+                path: p,
+                msg: format!(
+                    "line {}: {} values, the first row had {nx}",
+                    k + 1,
+                    row.len()
+                ),
+            });
+        }
+        data.extend(row);
+        ny += 1;
+    }
+    Grid::from_vec(nx, ny, f64::NAN, data)
+        .filter(|_| nx > 0)
+        .ok_or(InputError::Content {
+            path: p,
+            msg: "no data".into(),
+        })
+}
+
+fn read_npy(path: &Path) -> Result<Grid<f64>, InputError> {
+    let p = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| InputError::Read {
+        path: p.clone(),
+        msg: e.to_string(),
+    })?;
+    let bad = |m: &str| InputError::Content {
+        path: p.clone(),
+        msg: format!("not a supported .npy file: {m}"),
+    };
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err(bad("missing magic"));
+    }
+    let (hlen, start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        _ => return Err(bad("unknown version")),
+    };
+    let header = std::str::from_utf8(
+        bytes
+            .get(start..start + hlen)
+            .ok_or_else(|| bad("truncated header"))?,
+    )
+    .map_err(|_| bad("header"))?;
+    let descr = header
+        .split("'descr':")
+        .nth(1)
+        .and_then(|r| r.split('\'').nth(1))
+        .ok_or_else(|| bad("no descr"))?;
+    if header.contains("'fortran_order': True") {
+        return Err(bad("Fortran order; save with np.ascontiguousarray"));
+    }
+    let shape_txt = header
+        .split("'shape':")
+        .nth(1)
+        .and_then(|r| r.split('(').nth(1))
+        .and_then(|r| r.split(')').next())
+        .ok_or_else(|| bad("no shape"))?;
+    let dims: Vec<usize> = shape_txt
+        .split(',')
+        .filter_map(|d| d.trim().parse().ok())
+        .collect();
+    let [ny, nx] = dims.as_slice() else {
+        return Err(bad("a 2-D array is needed"));
+    };
+    let body = &bytes[start + hlen..];
+    let n = nx * ny;
+    let data: Vec<f64> = match descr {
+        "<f8" if body.len() >= n * 8 => body
+            .chunks_exact(8)
+            .take(n)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect(),
+        "<f4" if body.len() >= n * 4 => body
+            .chunks_exact(4)
+            .take(n)
+            .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
+            .collect(),
+        "<f8" | "<f4" => return Err(bad("data shorter than its shape")),
+        other => {
+            return Err(bad(&format!(
+                "dtype {other}; use float32 or float64 little-endian"
+            )));
+        }
+    };
+    Ok(Grid::from_vec(*nx, *ny, f64::NAN, data).expect("sized"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pixel_sizes_with_units() {
+        assert_eq!(parse_pixel_size_um("4.7um").unwrap(), 4.7);
+        assert_eq!(parse_pixel_size_um("4.7 µm").unwrap(), 4.7);
+        assert_eq!(parse_pixel_size_um("0.0047mm").unwrap(), 4.7);
+        assert_eq!(parse_pixel_size_um("4.7").unwrap(), 4.7);
+        assert!(parse_pixel_size_um("-1um").is_err() && parse_pixel_size_um("abc").is_err());
+    }
+
+    #[test]
+    fn csv_and_npy_fields() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = dir.path().join("a.csv");
+        std::fs::write(&c, "0,1,2\n3,nan,5\n").unwrap();
+        let g = read_field(&c).unwrap();
+        assert_eq!((g.nx(), g.ny()), (3, 2));
+        assert!(g.get(1, 1).is_nan() && *g.get(2, 1) == 5.0);
+        std::fs::write(&c, "0,1,2\n3,4\n").unwrap();
+        assert!(read_field(&c).unwrap_err().to_string().contains("line 2"));
+        // A 2×3 float64 .npy written by hand (format version 1).
+        let mut header = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }".to_string();
+        while !(10 + header.len() + 1).is_multiple_of(64) {
+            header.push(' ');
+        }
+        header.push('\n');
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend((header.len() as u16).to_le_bytes());
+        b.extend(header.as_bytes());
+        for v in [0.5f64, 1.0, 1.5, 2.0, f64::NAN, 3.0] {
+            b.extend(v.to_le_bytes());
+        }
+        let n = dir.path().join("a.npy");
+        std::fs::write(&n, b).unwrap();
+        let g = read_field(&n).unwrap();
+        assert_eq!(
+            (g.nx(), g.ny(), *g.get(2, 0), *g.get(2, 1)),
+            (3, 2, 1.5, 3.0)
+        );
+    }
+}

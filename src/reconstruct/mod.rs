@@ -1,0 +1,14 @@
+//! `reconstruct`: one image (or an angle field) in, the inclination map α = θ/2 and the
+//! height map out.
+//!
+//! * [`input`] – angle fields (TIFF, CSV, `.npy`) and pixel sizes with units.
+//! * [`huemap`] – image → θ through the calibration, with spatial hue unwrapping.
+//! * [`height`] – θ → height, per feature, on the flat reference.
+//! * [`output`] – float TIFFs, colour maps with a scale bar, PLY mesh, `summary.json`.
+//! * [`job`] – the whole pipeline with per-stage timings.
+
+pub mod height;
+pub mod huemap;
+pub mod input;
+pub mod job;
+pub mod output;

@@ -1,0 +1,185 @@
+//! Files written by `reconstruct`: `height.tiff` (float32 µm, NaN invalid),
+//! `inclination.tiff` (float32 α degrees), colour maps `height.png` and
+//! `inclination.png` with a scale bar, and a binary PLY mesh `surface.ply` (µm, at most
+//! about a million vertices: large frames are subsampled).
+
+use crate::grid::Grid;
+use crate::imageio::{ImageIoError, write_f32_tiff};
+use std::io::Write;
+use std::path::Path;
+
+/// Writes a float field as float32 TIFF.
+pub fn write_field(path: &Path, g: &Grid<f64>) -> Result<(), ImageIoError> {
+    write_f32_tiff(path, &g.map_par(|v| *v as f32))
+}
+
+/// A perceptually ordered colour ramp (dark blue → teal → yellow), `t` in [0, 1].
+fn ramp(t: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 5] = [
+        [0.27, 0.00, 0.33],
+        [0.23, 0.32, 0.55],
+        [0.13, 0.57, 0.55],
+        [0.37, 0.79, 0.38],
+        [0.99, 0.91, 0.14],
+    ];
+    let x = t.clamp(0.0, 1.0) * 4.0;
+    let k = (x as usize).min(3);
+    let f = x - k as f64;
+    let c: Vec<u8> = (0..3)
+        .map(|i| ((STOPS[k][i] * (1.0 - f) + STOPS[k + 1][i] * f) * 255.0).round() as u8)
+        .collect();
+    [c[0], c[1], c[2]]
+}
+
+/// 3×5 bitmap glyphs for the scale-bar label.
+fn glyph(c: char) -> [u8; 5] {
+    match c {
+        '0' => [7, 5, 5, 5, 7],
+        '1' => [2, 6, 2, 2, 7],
+        '2' => [7, 1, 7, 4, 7],
+        '3' => [7, 1, 7, 1, 7],
+        '4' => [5, 5, 7, 1, 1],
+        '5' => [7, 4, 7, 1, 7],
+        '6' => [7, 4, 7, 5, 7],
+        '7' => [7, 1, 1, 1, 1],
+        '8' => [7, 5, 7, 5, 7],
+        '9' => [7, 5, 7, 1, 7],
+        'u' => [0, 5, 5, 5, 7],
+        'm' => [0, 7, 7, 5, 5],
+        '.' => [0, 0, 0, 0, 2],
+        _ => [0; 5],
+    }
+}
+
+/// Writes a colour map of `g` (min→max) with a white scale bar and its length label in
+/// the lower-left corner; NaN pixels are grey.
+pub fn write_colour_map(path: &Path, g: &Grid<f64>) -> Result<(), ImageIoError> {
+    let (nx, ny) = (g.nx(), g.ny());
+    let (lo, hi) = g
+        .data()
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let mut buf: Vec<u8> = g
+        .data()
+        .iter()
+        .flat_map(|&v| {
+            if v.is_finite() {
+                ramp((v - lo) / span)
+            } else {
+                [128, 128, 128]
+            }
+        })
+        .collect();
+    // Scale bar: the largest 1/2/5×10^k µm length under a fifth of the width.
+    let width_um = nx as f64 * g.pixel_um();
+    if width_um.is_finite() && width_um > 0.0 && nx >= 40 && ny >= 20 {
+        let target = width_um / 5.0;
+        let p10 = 10f64.powf(target.log10().floor());
+        let len_um = [5.0, 2.0, 1.0]
+            .iter()
+            .map(|m| m * p10)
+            .find(|l| *l <= target)
+            .unwrap_or(p10);
+        let len_px = ((len_um / g.pixel_um()).round() as usize).max(1);
+        let scale = (ny / 120).max(1);
+        let (x0, y0) = (nx / 30 + 2, ny - ny / 20 - 3 * scale - 2);
+        let mut set = |x: usize, y: usize| {
+            if x < nx && y < ny {
+                let k = 3 * (y * nx + x);
+                buf[k..k + 3].copy_from_slice(&[255, 255, 255]);
+            }
+        };
+        for dy in 0..(2 * scale) {
+            for dx in 0..len_px {
+                set(x0 + dx, y0 + dy);
+            }
+        }
+        let label = if len_um >= 1000.0 {
+            format!("{}mm", len_um / 1000.0)
+        } else {
+            format!("{len_um}um")
+        };
+        let gy = y0.saturating_sub(7 * scale);
+        for (ci, ch) in label.chars().enumerate() {
+            for (row, bits) in glyph(ch).iter().enumerate() {
+                for col in 0..3 {
+                    if bits >> (2 - col) & 1 == 1 {
+                        for sy in 0..scale {
+                            for sx in 0..scale {
+                                set(x0 + (ci * 4 + col) * scale + sx, gy + row * scale + sy);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    image::RgbImage::from_raw(nx as u32, ny as u32, buf)
+        .ok_or_else(|| ImageIoError::Format {
+            path: path.display().to_string(),
+            msg: "size".into(),
+        })?
+        .save(path)
+        .map_err(|e| ImageIoError::Format {
+            path: path.display().to_string(),
+            msg: e.to_string(),
+        })
+}
+
+/// Writes a binary little-endian PLY mesh of the height map (x, y, z in µm), subsampled
+/// to at most about `max_vertices`; triangles only between valid samples.
+pub fn write_ply(path: &Path, h: &Grid<f64>, max_vertices: usize) -> std::io::Result<()> {
+    let (nx, ny) = (h.nx(), h.ny());
+    let stride = (((nx * ny) as f64 / max_vertices.max(1) as f64)
+        .sqrt()
+        .ceil() as usize)
+        .max(1);
+    let (mx, my) = (nx.div_ceil(stride), ny.div_ceil(stride));
+    let at = |i: usize, j: usize| *h.get((i * stride).min(nx - 1), (j * stride).min(ny - 1));
+    let mut faces = Vec::new();
+    for j in 0..my.saturating_sub(1) {
+        for i in 0..mx.saturating_sub(1) {
+            let (a, b, c, d) = (
+                j * mx + i,
+                j * mx + i + 1,
+                (j + 1) * mx + i,
+                (j + 1) * mx + i + 1,
+            );
+            let ok = |i2: usize, j2: usize| at(i2, j2).is_finite();
+            if ok(i, j) && ok(i + 1, j) && ok(i, j + 1) && ok(i + 1, j + 1) {
+                faces.push([a as u32, b as u32, d as u32]);
+                faces.push([a as u32, d as u32, c as u32]);
+            }
+        }
+    }
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    write!(
+        w,
+        "ply\nformat binary_little_endian 1.0\ncomment oneshot-brdf height map, micrometres\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar uint vertex_indices\nend_header\n",
+        mx * my,
+        faces.len()
+    )?;
+    for j in 0..my {
+        for i in 0..mx {
+            let z = at(i, j);
+            for v in [
+                h.x_um((i * stride).min(nx - 1)),
+                h.y_um((j * stride).min(ny - 1)),
+                if z.is_finite() { z } else { 0.0 },
+            ] {
+                w.write_all(&(v as f32).to_le_bytes())?;
+            }
+        }
+    }
+    for f in faces {
+        w.write_all(&[3u8])?;
+        for v in f {
+            w.write_all(&v.to_le_bytes())?;
+        }
+    }
+    w.flush()
+}
