@@ -3,8 +3,10 @@
 //! Per pixel: linear RGB (sRGB decoded when asked) → the toolkit's hue ([`crate::hue`])
 //! → the wrapped hue descent `w = (origin − hue) mod 360`. Pixels that are dark,
 //! clipped or unsaturated are masked. The 360° ambiguity is removed by quality-guided
-//! unwrapping: seeds are the dead-zone pixels (w ≈ 0, level background), and pixels are
-//! added in order of decreasing chroma (the most reliable hue first), each taking the
+//! unwrapping: seeds are the dead-zone patches (w ≈ 0: the level background and compact
+//! flat tops), and pixels are
+//! added most reliable first (the smallest hue step from an unwrapped neighbour, then
+//! the highest chroma), each taking the
 //! branch `w + 360k` nearest to the mean of its already unwrapped 4-neighbours. The
 //! unwrapped u maps to θ through the calibration's dense table; u within the dead-zone
 //! tolerance maps to θ = 0 (flat), u beyond the calibrated range is masked.
@@ -103,40 +105,61 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     let mut u = vec![f64::NAN; nx * ny];
     let mut heap: BinaryHeap<(u64, Reverse<u32>)> = BinaryHeap::new();
     let near_zero = |w: f64| w < tol || w > 360.0 - tol;
-    // Seeds: the dead-zone pixels (w ≈ 0) connected to the frame border, i.e. the level
-    // background. (Inside a feature, w ≈ 0 also where u is a multiple of 360°.) Only
-    // when the border has none are all flat-looking dead-zone patches used.
+    // Seeds: dead-zone patches (w ≈ 0 on 4-connected pixels). Those touching the frame
+    // border are the level background; an interior patch (an apex, a droplet's flat top)
+    // is a seed only where the hue starts, since inside a feature w ≈ 0 also where u
+    // crosses a multiple of 360°.
     let zero = |k: usize| matches!(px[k], Ok((w, _)) if near_zero(w));
-    let mut stack: Vec<usize> = (0..nx)
-        .flat_map(|x| [x, (ny - 1) * nx + x])
-        .chain((0..ny).flat_map(|y| [y * nx, y * nx + nx - 1]))
-        .collect();
-    while let Some(k) = stack.pop() {
-        if !u[k].is_nan() || !zero(k) {
+    let mut comp = vec![u32::MAX; nx * ny];
+    let mut n_comp = 0u32;
+    for start in 0..nx * ny {
+        if comp[start] != u32::MAX || !zero(start) {
             continue;
         }
-        let Ok((w, _)) = px[k] else { continue };
-        u[k] = if w > 180.0 { w - 360.0 } else { w };
-        let (x, y) = (k % nx, k / nx);
-        if x > 0 {
-            stack.push(k - 1)
+        let mut stack = vec![start];
+        comp[start] = n_comp;
+        let mut members = Vec::new();
+        let mut border = false;
+        while let Some(k) = stack.pop() {
+            members.push(k);
+            let (x, y) = (k % nx, k / nx);
+            border |= x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
+            let mut visit = |q: usize| {
+                if comp[q] == u32::MAX && zero(q) {
+                    comp[q] = n_comp;
+                    stack.push(q);
+                }
+            };
+            if x > 0 { visit(k - 1) }
+            if x + 1 < nx { visit(k + 1) }
+            if y > 0 { visit(k - nx) }
+            if y + 1 < ny { visit(k + nx) }
         }
-        if x + 1 < nx {
-            stack.push(k + 1)
+        n_comp += 1;
+        // A true dead zone is where the hue *starts*: around it the hue descent rises on
+        // every side (w just above 0). A patch where u crosses a multiple of 360° has
+        // w just below 360 on one side.
+        let (mut above, mut below) = (0usize, 0usize);
+        for &k in &members {
+            let (x, y) = (k % nx, k / nx);
+            let mut look = |q: usize| {
+                if comp[q] != n_comp - 1
+                    && let Ok((w, _)) = px[q]
+                {
+                    if w < 180.0 { above += 1 } else { below += 1 }
+                }
+            };
+            if x > 0 { look(k - 1) }
+            if x + 1 < nx { look(k + 1) }
+            if y > 0 { look(k - nx) }
+            if y + 1 < ny { look(k + nx) }
         }
-        if y > 0 {
-            stack.push(k - nx)
-        }
-        if y + 1 < ny {
-            stack.push(k + nx)
-        }
-    }
-    if u.iter().all(|v| v.is_nan()) {
-        for (k, r) in px.iter().enumerate() {
-            if let Ok((w, _)) = r
-                && near_zero(*w)
-            {
-                u[k] = if *w > 180.0 { w - 360.0 } else { *w };
+        let starts_here = members.len() >= 3 && above >= 3 && below * 20 <= above;
+        if border || starts_here {
+            for k in members {
+                if let Ok((w, _)) = px[k] {
+                    u[k] = if w > 180.0 { w - 360.0 } else { w };
+                }
             }
         }
     }
@@ -191,6 +214,8 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     }
 }
 
+/// Queues the unwrapped pixel `k`'s neighbours, most reliable first: the smaller the
+/// wrapped hue step from `k`, the earlier (large steps, as at a droplet's rim, last).
 fn push_neighbours(
     k: usize,
     nx: usize,
@@ -200,16 +225,20 @@ fn push_neighbours(
     heap: &mut BinaryHeap<(u64, Reverse<u32>)>,
 ) {
     let (x, y) = (k % nx, k / nx);
+    let Ok((wk, _)) = px[k] else { return };
     for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
         let (xx, yy) = (x as i64 + dx, y as i64 + dy);
         if xx < 0 || yy < 0 || xx >= nx as i64 || yy >= ny as i64 {
             continue;
         }
         let q = yy as usize * nx + xx as usize;
-        if let Ok((_, chroma)) = px[q]
+        if let Ok((wq, chroma)) = px[q]
             && u[q].is_nan()
         {
-            heap.push((chroma.to_bits(), Reverse(q as u32)));
+            let step = crate::hue::unwrap_delta_deg(wk, wq).abs();
+            // Reliability: small steps first, then high chroma.
+            let score = (180.0 - step).max(0.0) * 1e3 + chroma;
+            heap.push((score.to_bits(), Reverse(q as u32)));
         }
     }
 }
