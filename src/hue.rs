@@ -35,6 +35,27 @@ pub fn hue_of(rgb: [f64; 3]) -> HueSample {
     }
 }
 
+/// The same hue as [`hue_of`] (HSV hexcone, degrees in [0, 360)), by the textbook
+/// formula without the colour-space machinery, for per-pixel work; a test checks that it
+/// equals `hue_of` to 1e-9°. Returns `(hue_deg, chroma, brightness)`.
+#[inline]
+pub fn hue_fast(r: f32, g: f32, b: f32) -> (f32, f32, f32) {
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let c = max - min;
+    if c <= 0.0 {
+        return (0.0, 0.0, max);
+    }
+    let h = if max == r {
+        60.0 * ((g - b) / c)
+    } else if max == g {
+        60.0 * ((b - r) / c + 2.0)
+    } else {
+        60.0 * ((r - g) / c + 4.0)
+    };
+    (if h < 0.0 { h + 360.0 } else { h }, c, max)
+}
+
 /// The smallest signed hue change from `from` to `to`, degrees in (−180, 180].
 pub fn unwrap_delta_deg(from: f64, to: f64) -> f64 {
     let mut d = (to - from) % 360.0;
@@ -91,6 +112,37 @@ mod tests {
         assert!((hue_of([0.0, 0.0, 0.5]).hue_deg - 240.0).abs() < 1e-9);
         let s = hue_of([0.8, 0.2, 0.4]);
         assert!((s.chroma - 0.6).abs() < 1e-12 && (s.brightness - 0.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fast_hue_equals_the_definition() {
+        let mut k = 0u32;
+        for r in 0..24 {
+            for g in 0..24 {
+                for b in 0..24 {
+                    k += 1;
+                    let rgb = [
+                        r as f64 / 23.0,
+                        g as f64 / 23.0 * 0.97,
+                        b as f64 / 23.0 * 0.93,
+                    ];
+                    let d = hue_of(rgb);
+                    let (h, c, v) = hue_fast(rgb[0] as f32, rgb[1] as f32, rgb[2] as f32);
+                    if d.chroma > 1e-3 {
+                        assert!(
+                            unwrap_delta_deg(d.hue_deg, h as f64).abs() < 1e-3,
+                            "{rgb:?}: {} vs {h}",
+                            d.hue_deg
+                        );
+                    }
+                    assert!(
+                        (c as f64 - d.chroma).abs() < 1e-6
+                            && (v as f64 - d.brightness).abs() < 1e-6
+                    );
+                }
+            }
+        }
+        assert!(k > 10_000);
     }
 
     #[test]

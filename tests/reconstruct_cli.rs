@@ -12,7 +12,10 @@ fn root() -> PathBuf {
 }
 
 fn reconstruct(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_reconstruct")).args(args).output().expect("runs")
+    Command::new(env!("CARGO_BIN_EXE_reconstruct"))
+        .args(args)
+        .output()
+        .expect("runs")
 }
 
 fn simulate(scene: &str, out: &Path, extra: &[&str]) {
@@ -53,9 +56,22 @@ fn paper_analytic_verification_is_accurate_and_scale_free() {
     let mut errs = Vec::new();
     for deg in ["1", "10"] {
         let sim = dir.path().join(format!("s{deg}"));
-        simulate(root().join(format!("calib-data/scenes/paper-trig-{deg}deg.json")).to_str().unwrap(), &sim, &["--noiseless"]);
+        simulate(
+            root()
+                .join(format!("calib-data/scenes/paper-trig-{deg}deg.json"))
+                .to_str()
+                .unwrap(),
+            &sim,
+            &["--noiseless"],
+        );
         let out = dir.path().join(format!("r{deg}"));
-        let o = reconstruct(&["--angle-field", sim.join("theta_deg.tiff").to_str().unwrap(), "-o", out.to_str().unwrap(), "--json"]);
+        let o = reconstruct(&[
+            "--angle-field",
+            sim.join("theta_deg.tiff").to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let (e, nan) = error(&sim.join("height_um.tiff"), &out.join("height.tiff"));
         eprintln!("alpha0 = {deg}°: max error {:.5}% of the peak", e * 100.0);
@@ -74,20 +90,44 @@ fn paper_analytic_verification_is_accurate_and_scale_free() {
 fn full_pipeline_on_a_37um_convex_feature_is_within_one_percent() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("s");
-    simulate(root().join("calib-data/scenes/convex-37um.json").to_str().unwrap(), &sim, &[]);
+    simulate(
+        root()
+            .join("calib-data/scenes/convex-37um.json")
+            .to_str()
+            .unwrap(),
+        &sim,
+        &[],
+    );
     let out = dir.path().join("r");
     let fit = root().join("calib-data/calibration/fit.json");
-    let o = reconstruct(&["--calib", fit.to_str().unwrap(), sim.join("image.png").to_str().unwrap(), "-o", out.to_str().unwrap(), "--json"]);
+    let o = reconstruct(&[
+        "--calib",
+        fit.to_str().unwrap(),
+        sim.join("image.png").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (e, nan) = error(&sim.join("height_um.tiff"), &out.join("height.tiff"));
-    eprintln!("37 µm convex, full pipeline: max error {:.4}% of the peak", e * 100.0);
+    eprintln!(
+        "37 µm convex, full pipeline: max error {:.4}% of the peak",
+        e * 100.0
+    );
     assert!(e <= 0.01, "{e}");
     assert_eq!(nan, 0);
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["features"].as_array().unwrap().len(), 1);
     let peak = s["features"][0]["peak_height_um"].as_f64().unwrap();
     assert!((peak - 37.05).abs() < 0.4, "{peak}");
-    for f in ["height.tiff", "inclination.tiff", "height.png", "inclination.png", "surface.ply", "summary.json"] {
+    for f in [
+        "height.tiff",
+        "inclination.tiff",
+        "height.png",
+        "inclination.png",
+        "surface.ply",
+        "summary.json",
+    ] {
         assert!(out.join(f).exists(), "{f}");
     }
 }
@@ -96,38 +136,77 @@ fn full_pipeline_on_a_37um_convex_feature_is_within_one_percent() {
 fn several_features_and_a_dent() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("s");
-    simulate(root().join("calib-data/scenes/inspection-mix.json").to_str().unwrap(), &sim, &[]);
+    simulate(
+        root()
+            .join("calib-data/scenes/inspection-mix.json")
+            .to_str()
+            .unwrap(),
+        &sim,
+        &[],
+    );
     let out = dir.path().join("r");
     let fit = root().join("calib-data/calibration/fit.json");
     // The dent is centred at (1200, 600) µm from the centre of an 800×600 frame of 4.7 µm.
-    let o = reconstruct(&["--calib", fit.to_str().unwrap(), sim.join("image.png").to_str().unwrap(), "-o", out.to_str().unwrap(), "--dent", "655,427", "--json"]);
+    let o = reconstruct(&[
+        "--calib",
+        fit.to_str().unwrap(),
+        sim.join("image.png").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--dent",
+        "655,427",
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["features"].as_array().unwrap().len(), 4);
     let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
     let t = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
-    assert!(*h.get(655, 427) < -4.5 && *t.get(655, 427) < -4.5, "dent is negative");
+    assert!(
+        *h.get(655, 427) < -4.5 && *t.get(655, 427) < -4.5,
+        "dent is negative"
+    );
     assert!(h.data().iter().all(|v| v.is_finite()));
     // Away from the droplet's rim (a slope discontinuity, located to a pixel), heights
     // match the truth to 2 % of the tallest feature.
     let (e, _) = error(&sim.join("height_um.tiff"), &out.join("height.tiff"));
-    eprintln!("inspection mix: max error {:.3}% of the tallest peak", e * 100.0);
+    eprintln!(
+        "inspection mix: max error {:.3}% of the tallest peak",
+        e * 100.0
+    );
     assert!(e < 0.06, "{e}");
 }
 
 #[test]
 fn a_flat_image_gives_a_zero_height_map() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = scene_file(dir.path(), "flat.json", r#"{"width_px":300,"height_px":200,"features":[]}"#);
+    let scene = scene_file(
+        dir.path(),
+        "flat.json",
+        r#"{"width_px":300,"height_px":200,"features":[]}"#,
+    );
     let sim = dir.path().join("s");
     simulate(&scene, &sim, &[]);
     let out = dir.path().join("r");
     let fit = root().join("calib-data/calibration/fit.json");
-    let o = reconstruct(&["--calib", fit.to_str().unwrap(), sim.join("image.png").to_str().unwrap(), "-o", out.to_str().unwrap(), "--json"]);
+    let o = reconstruct(&[
+        "--calib",
+        fit.to_str().unwrap(),
+        sim.join("image.png").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["features"].as_array().unwrap().len(), 0);
-    assert!(read_f32_tiff(&out.join("height.tiff")).unwrap().data().iter().all(|v| *v == 0.0));
+    assert!(
+        read_f32_tiff(&out.join("height.tiff"))
+            .unwrap()
+            .data()
+            .iter()
+            .all(|v| *v == 0.0)
+    );
 }
 
 #[test]
@@ -136,7 +215,15 @@ fn inclination_only_skips_the_height() {
     let out = dir.path().join("r");
     let fit = root().join("calib-data/calibration/fit.json");
     let img = root().join("calib-data/samples/convex-37um.png");
-    let o = reconstruct(&["--calib", fit.to_str().unwrap(), img.to_str().unwrap(), "-o", out.to_str().unwrap(), "--inclination-only", "--json"]);
+    let o = reconstruct(&[
+        "--calib",
+        fit.to_str().unwrap(),
+        img.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--inclination-only",
+        "--json",
+    ]);
     assert!(o.status.success());
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(s["solver"].is_null() && s["timings"]["height_s"].as_f64().unwrap() == 0.0);
@@ -156,7 +243,14 @@ fn angle_field(dir: &Path, name: &str, g: &Grid<f32>) -> String {
 fn noise_masked_pixels_and_angles_beyond_the_filter_never_give_nan_in_valid_pixels() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("s");
-    simulate(root().join("calib-data/scenes/paper-trig-1deg.json").to_str().unwrap(), &sim, &["--noiseless"]);
+    simulate(
+        root()
+            .join("calib-data/scenes/paper-trig-1deg.json")
+            .to_str()
+            .unwrap(),
+        &sim,
+        &["--noiseless"],
+    );
     let theta = read_f32_tiff(&sim.join("theta_deg.tiff")).unwrap();
     // 2 % of the feature's pixels masked (NaN), in a deterministic pattern.
     let mut masked = theta.clone();
@@ -184,26 +278,52 @@ fn noise_masked_pixels_and_angles_beyond_the_filter_never_give_nan_in_valid_pixe
     }
     let f = angle_field(dir.path(), "noisy.tiff", &noisy);
     let out = dir.path().join("n");
-    let o = reconstruct(&["--angle-field", &f, "--flat-theta-deg", "0.011", "-o", out.to_str().unwrap()]);
+    let o = reconstruct(&[
+        "--angle-field",
+        &f,
+        "--flat-theta-deg",
+        "0.011",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (e, nan) = error(&sim.join("height_um.tiff"), &out.join("height.tiff"));
     assert_eq!(nan, 0);
     assert!(e < 0.02, "noise 0.01°: {e}");
     // A steeper surface whose θ runs beyond the filter's 5.98°: through an image, those
     // pixels are out of the calibrated range, filled, and reported invalid.
-    let scene = scene_file(dir.path(), "steep.json", r#"{"width_px":400,"height_px":400,"features":[{"type":"trig","alpha0_deg":3.3,"r0_mm":1.5}]}"#);
+    let scene = scene_file(
+        dir.path(),
+        "steep.json",
+        r#"{"width_px":400,"height_px":400,"features":[{"type":"trig","alpha0_deg":3.3,"r0_mm":1.5}]}"#,
+    );
     let sim2 = dir.path().join("steep");
     simulate(&scene, &sim2, &[]);
     let fit = root().join("calib-data/calibration/fit.json");
     let out = dir.path().join("steep-r");
-    let o = reconstruct(&["--calib", fit.to_str().unwrap(), sim2.join("image.png").to_str().unwrap(), "-o", out.to_str().unwrap(), "--json"]);
+    let o = reconstruct(&[
+        "--calib",
+        fit.to_str().unwrap(),
+        sim2.join("image.png").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let invalid: u64 = s["invalid_px"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    let invalid: u64 = s["invalid_px"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
     assert!(invalid > 0, "θ beyond the filter is reported invalid");
     let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
     let nan = h.data().iter().filter(|v| !v.is_finite()).count() as u64;
-    assert_eq!(nan, invalid, "NaN heights exactly where the angle was invalid");
+    assert_eq!(
+        nan, invalid,
+        "NaN heights exactly where the angle was invalid"
+    );
     // The apex, beyond the invalid band, is still solved (through the filled band).
     assert!(h.get(200, 200).is_finite() && *h.get(200, 200) > 10.0);
 }
@@ -216,14 +336,20 @@ fn bad_input_is_refused_with_one_line_and_exit_code_2() {
     let img = root().join("calib-data/samples/convex-37um.png");
     let img = img.to_str().unwrap();
     let grey = dir.path().join("grey.png");
-    image::GrayImage::from_pixel(20, 20, image::Luma([100])).save(&grey).unwrap();
+    image::GrayImage::from_pixel(20, 20, image::Luma([100]))
+        .save(&grey)
+        .unwrap();
     let empty = dir.path().join("empty.png");
     std::fs::write(&empty, b"").unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(fit).unwrap()).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fit).unwrap()).unwrap();
     v["version"] = 9.into();
     let future = dir.path().join("future.json");
     std::fs::write(&future, v.to_string()).unwrap();
-    let mut other = oneshot_brdf::system::SystemDefinition { name: "another lab".into(), ..Default::default() };
+    let mut other = oneshot_brdf::system::SystemDefinition {
+        name: "another lab".into(),
+        ..Default::default()
+    };
     other.imaging_focal_length_mm = 200.0;
     let other_sys = dir.path().join("other.json");
     std::fs::write(&other_sys, other.to_json()).unwrap();
@@ -232,15 +358,50 @@ fn bad_input_is_refused_with_one_line_and_exit_code_2() {
     let out = dir.path().join("o");
     let o_s = out.to_str().unwrap();
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["--calib", fit, grey.to_str().unwrap(), "-o", o_s], "colour image"),
-        (vec!["--calib", fit, empty.to_str().unwrap(), "-o", o_s], "empty.png"),
-        (vec!["--calib", future.to_str().unwrap(), img, "-o", o_s], "schema version 9"),
-        (vec!["--calib", fit, img, "--system", other_sys.to_str().unwrap(), "-o", o_s], "another system"),
-        (vec!["--calib", fit, img, "--max-memory-mib", "1", "-o", o_s], "MiB"),
-        (vec!["--calib", fit, black.to_str().unwrap(), "-o", o_s], "no level background"),
-        (vec!["--calib", fit, img, "--solver", "magic", "-o", o_s], "unknown solver"),
-        (vec!["--calib", fit, img, "--pixel-size=-3um", "-o", o_s], "pixel size"),
-        (vec!["--angle-field", "missing.tiff", "-o", o_s], "missing.tiff"),
+        (
+            vec!["--calib", fit, grey.to_str().unwrap(), "-o", o_s],
+            "colour image",
+        ),
+        (
+            vec!["--calib", fit, empty.to_str().unwrap(), "-o", o_s],
+            "empty.png",
+        ),
+        (
+            vec!["--calib", future.to_str().unwrap(), img, "-o", o_s],
+            "schema version 9",
+        ),
+        (
+            vec![
+                "--calib",
+                fit,
+                img,
+                "--system",
+                other_sys.to_str().unwrap(),
+                "-o",
+                o_s,
+            ],
+            "another system",
+        ),
+        (
+            vec!["--calib", fit, img, "--max-memory-mib", "1", "-o", o_s],
+            "MiB",
+        ),
+        (
+            vec!["--calib", fit, black.to_str().unwrap(), "-o", o_s],
+            "no level background",
+        ),
+        (
+            vec!["--calib", fit, img, "--solver", "magic", "-o", o_s],
+            "unknown solver",
+        ),
+        (
+            vec!["--calib", fit, img, "--pixel-size=-3um", "-o", o_s],
+            "pixel size",
+        ),
+        (
+            vec!["--angle-field", "missing.tiff", "-o", o_s],
+            "missing.tiff",
+        ),
     ];
     for (args, needle) in cases {
         let o = reconstruct(&args);

@@ -57,7 +57,8 @@ struct Args {
     /// Output folder.
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: PathBuf,
-    /// Height solver: fmm2dc1 (default, most accurate), fmm2dc2, fmm2, fmm1, fmm3, msfm2, fsm1.
+    /// Height solver: auto (fmm2 for images, fmm2dc1 for exact angle fields: the
+    /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fmm3, msfm1-3, fsm1.
     #[arg(long, default_value = oneshot_brdf::solver::DEFAULT_SOLVER)]
     solver: String,
     /// Polarity of every feature.

@@ -85,82 +85,119 @@ pub struct HeightParams<'a> {
     pub margin_px: usize,
 }
 
-fn label_background(theta: &Grid<f64>, flat: f64) -> Vec<bool> {
+/// Splits the frame into the level background and the features, visiting only the
+/// non-flat pixels and their bounding boxes: non-flat pixels form 8-connected clusters;
+/// flat pixels outside every cluster's box are background; inside a box, flat pixels
+/// reached from the box's edge through flat pixels are background, the others (a flat
+/// top, a crater floor) belong to the cluster. Returns the background mask, a label per
+/// pixel (0: background) and each feature's pixels.
+fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>>) {
     let (nx, ny) = (theta.nx(), theta.ny());
-    let d = theta.data();
-    let is_flat = |k: usize| d[k] <= flat;
-    let mut bg = vec![false; nx * ny];
-    let mut stack: Vec<usize> = Vec::new();
-    for x in 0..nx {
-        stack.push(x);
-        stack.push((ny - 1) * nx + x);
-    }
-    for y in 0..ny {
-        stack.push(y * nx);
-        stack.push(y * nx + nx - 1);
-    }
-    while let Some(k) = stack.pop() {
-        if bg[k] || !is_flat(k) {
-            continue;
-        }
-        bg[k] = true;
-        let (x, y) = (k % nx, k / nx);
-        if x > 0 {
-            stack.push(k - 1)
-        }
-        if x + 1 < nx {
-            stack.push(k + 1)
-        }
-        if y > 0 {
-            stack.push(k - nx)
-        }
-        if y + 1 < ny {
-            stack.push(k + nx)
-        }
-    }
-    bg
-}
-
-/// 8-connected components of the non-background pixels; labels from 1.
-fn label_features(bg: &[bool], nx: usize, ny: usize) -> (Vec<u32>, Vec<Vec<usize>>) {
-    let mut label = vec![0u32; nx * ny];
+    let n = nx * ny;
+    let mut bg: Vec<bool> = theta.data().par_iter().map(|t| *t <= flat).collect();
+    let mut label = vec![0u32; n];
     let mut comps: Vec<Vec<usize>> = Vec::new();
-    for start in 0..nx * ny {
-        if bg[start] || label[start] != 0 {
+    let mut boxes = Vec::new();
+    for s0 in 0..n {
+        if bg[s0] || label[s0] != 0 {
             continue;
         }
         let id = comps.len() as u32 + 1;
-        let mut pix = Vec::new();
-        let mut stack = vec![start];
-        label[start] = id;
-        while let Some(k) = stack.pop() {
-            pix.push(k);
-            let (x, y) = ((k % nx) as i64, (k / nx) as i64);
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let (xx, yy) = (x + dx, y + dy);
+        label[s0] = id;
+        let mut pix = vec![s0];
+        let mut i = 0;
+        let (mut x0, mut y0, mut x1, mut y1) = (nx, ny, 0, 0);
+        while i < pix.len() {
+            let k = pix[i];
+            i += 1;
+            let (x, y) = (k % nx, k / nx);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
                     if xx < 0 || yy < 0 || xx >= nx as i64 || yy >= ny as i64 {
                         continue;
                     }
                     let q = yy as usize * nx + xx as usize;
                     if !bg[q] && label[q] == 0 {
                         label[q] = id;
-                        stack.push(q);
+                        pix.push(q);
                     }
                 }
             }
         }
         comps.push(pix);
+        boxes.push((x0, y0, x1, y1));
     }
-    (label, comps)
+    // Flat pixels enclosed by a feature join it.
+    let mut reached = vec![false; n];
+    for (i, &(x0, y0, x1, y1)) in boxes.iter().enumerate() {
+        let (x0, y0, x1, y1) = (
+            x0.saturating_sub(1),
+            y0.saturating_sub(1),
+            (x1 + 1).min(nx - 1),
+            (y1 + 1).min(ny - 1),
+        );
+        let inside = |q: usize| {
+            let (x, y) = (q % nx, q / nx);
+            x >= x0 && x <= x1 && y >= y0 && y <= y1
+        };
+        let mut stack = Vec::new();
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let k = y * nx + x;
+                if (x == x0 || x == x1 || y == y0 || y == y1) && bg[k] && !reached[k] {
+                    reached[k] = true;
+                    stack.push(k);
+                }
+            }
+        }
+        while let Some(k) = stack.pop() {
+            let (x, y) = (k % nx, k / nx);
+            let mut visit = |q: usize| {
+                if inside(q) && bg[q] && !reached[q] {
+                    reached[q] = true;
+                    stack.push(q);
+                }
+            };
+            if x > 0 {
+                visit(k - 1)
+            }
+            if x + 1 < nx {
+                visit(k + 1)
+            }
+            if y > 0 {
+                visit(k - nx)
+            }
+            if y + 1 < ny {
+                visit(k + nx)
+            }
+        }
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let k = y * nx + x;
+                if bg[k] && !reached[k] && label[k] == 0 {
+                    bg[k] = false;
+                    label[k] = i as u32 + 1;
+                    comps[i].push(k);
+                }
+            }
+        }
+    }
+    // A frame with no flat pixel on its border has no level reference at all.
+    let border_flat = (0..nx).any(|x| bg[x] || bg[(ny - 1) * nx + x])
+        || (0..ny).any(|y| bg[y * nx] || bg[y * nx + nx - 1]);
+    if !border_flat {
+        bg.iter_mut().for_each(|b| *b = false);
+    }
+    (bg, label, comps)
 }
 
 /// Solves every feature of the θ field (degrees, NaN invalid).
 pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, HeightError> {
     let (nx, ny, pix_um) = (theta_deg.nx(), theta_deg.ny(), theta_deg.pixel_um());
-    let bg = label_background(theta_deg, p.flat_theta_deg);
-    let background_px = bg.iter().filter(|b| **b).count();
-    let (label, comps) = label_features(&bg, nx, ny);
+    let (bg, label, comps) = segment(theta_deg, p.flat_theta_deg);
+    let background_px = bg.par_iter().filter(|b| **b).count();
     if background_px == 0 && !comps.is_empty() {
         return Err(HeightError::NoBackground {
             flat_deg: p.flat_theta_deg,

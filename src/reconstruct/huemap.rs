@@ -13,7 +13,7 @@
 
 use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
-use crate::hue::{hue_of, srgb_to_linear};
+use crate::hue::{hue_fast, srgb_to_linear};
 use rayon::prelude::*;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -75,170 +75,260 @@ pub struct AngleMap {
 /// Computes θ for every pixel.
 pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> AngleMap {
     let (nx, ny) = (img.nx(), img.ny());
-    let origin = cal.origin_deg;
-    // (wrapped u, chroma) or the reason it is unreadable.
-    let px: Vec<Result<(f64, f64), Invalid>> = img
-        .data()
-        .par_iter()
-        .map(|c| {
-            let mut rgb = [c[0] as f64, c[1] as f64, c[2] as f64];
-            if rgb.iter().any(|v| !v.is_finite()) {
-                return Err(Invalid::Dark);
+    let origin = cal.origin_deg as f32;
+    // Per pixel: wrapped hue descent (NaN when unreadable), chroma, and the reason.
+    let mut wv = vec![f32::NAN; nx * ny];
+    let mut chroma = vec![0.0f32; nx * ny];
+    let mut reason = vec![Invalid::None; nx * ny];
+    let (dark, clip, sat) = (p.dark as f32, p.clip as f32, p.min_saturation as f32);
+    wv.par_chunks_mut(nx.max(1))
+        .zip(chroma.par_chunks_mut(nx.max(1)))
+        .zip(reason.par_chunks_mut(nx.max(1)))
+        .enumerate()
+        .for_each(|(j, ((wrow, crow), rrow))| {
+            for i in 0..nx {
+                let c = img.data()[j * nx + i];
+                let mut rgb = c;
+                if rgb.iter().any(|v| !v.is_finite()) {
+                    rrow[i] = Invalid::Dark;
+                    continue;
+                }
+                if rgb.iter().any(|&v| v >= clip) {
+                    rrow[i] = Invalid::Clipped;
+                    continue;
+                }
+                if p.srgb {
+                    rgb = rgb.map(|v| srgb_to_linear(v as f64) as f32);
+                }
+                let (h, ch, v) = hue_fast(rgb[0], rgb[1], rgb[2]);
+                if v < dark {
+                    rrow[i] = Invalid::Dark;
+                } else if ch <= 0.0 || ch < sat * v {
+                    rrow[i] = Invalid::LowChroma;
+                } else {
+                    wrow[i] = (origin - h).rem_euclid(360.0);
+                    crow[i] = ch;
+                }
             }
-            if rgb.iter().any(|&v| v >= p.clip) {
-                return Err(Invalid::Clipped);
-            }
-            if p.srgb {
-                rgb = rgb.map(srgb_to_linear);
-            }
-            let s = hue_of(rgb);
-            if s.brightness < p.dark {
-                return Err(Invalid::Dark);
-            }
-            if s.chroma <= 0.0 || s.chroma < p.min_saturation * s.brightness {
-                return Err(Invalid::LowChroma);
-            }
-            Ok(((origin - s.hue_deg).rem_euclid(360.0), s.chroma))
-        })
-        .collect();
-    let tol = p.dead_tolerance_deg.max(cal.u_tolerance_deg);
-    let mut u = vec![f64::NAN; nx * ny];
-    let mut heap: BinaryHeap<(u64, Reverse<u32>)> = BinaryHeap::new();
-    let near_zero = |w: f64| w < tol || w > 360.0 - tol;
-    // Seeds: dead-zone patches (w ≈ 0 on 4-connected pixels). Those touching the frame
-    // border are the level background; an interior patch (an apex, a droplet's flat top)
-    // is a seed only where the hue starts, since inside a feature w ≈ 0 also where u
-    // crosses a multiple of 360°.
-    let zero = |k: usize| matches!(px[k], Ok((w, _)) if near_zero(w));
-    let mut comp = vec![u32::MAX; nx * ny];
-    let mut n_comp = 0u32;
-    for start in 0..nx * ny {
-        if comp[start] != u32::MAX || !zero(start) {
-            continue;
+        });
+    let tol = p.dead_tolerance_deg.max(cal.u_tolerance_deg) as f32;
+    let n = nx * ny;
+    let zero_mask: Vec<bool> = wv.par_iter().map(|&w| w < tol || w > 360.0 - tol).collect();
+    let mut u = vec![f32::NAN; n];
+    let start_value = |w: f32| if w > 180.0 { w - 360.0 } else { w };
+    // Seeds. Only the few pixels outside the dead zone (the features) are labelled:
+    // 8-connected clusters of them, each with its bounding box. Dead-zone pixels outside
+    // every box are the level background. Inside a box, dead-zone pixels reached from
+    // the box's edge are background too; the others are interior patches, seeds only
+    // where the hue *starts* (an apex, a droplet's flat top): around those the hue
+    // descent rises on every side (w just above 0), whereas where u merely crosses a
+    // multiple of 360° w is just below 360 on one side.
+    let boxes = feature_boxes(&zero_mask, nx, ny);
+    let mut in_box = vec![false; n];
+    for &(x0, y0, x1, y1) in &boxes {
+        for y in y0..=y1 {
+            in_box[y * nx + x0..=y * nx + x1]
+                .iter_mut()
+                .for_each(|b| *b = true);
         }
-        let mut stack = vec![start];
-        comp[start] = n_comp;
-        let mut members = Vec::new();
-        let mut border = false;
+    }
+    u.par_iter_mut().enumerate().for_each(|(k, uk)| {
+        if zero_mask[k] && !in_box[k] {
+            *uk = start_value(wv[k]);
+        }
+    });
+    let mut seen = vec![false; n];
+    for &(x0, y0, x1, y1) in &boxes {
+        let inside = |q: usize| {
+            let (x, y) = (q % nx, q / nx);
+            x >= x0 && x <= x1 && y >= y0 && y <= y1
+        };
+        let mut stack: Vec<usize> = Vec::new();
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let k = y * nx + x;
+                let edge = x == x0 || x == x1 || y == y0 || y == y1;
+                if edge && zero_mask[k] && !seen[k] {
+                    seen[k] = true;
+                    stack.push(k);
+                }
+            }
+        }
         while let Some(k) = stack.pop() {
-            members.push(k);
-            let (x, y) = (k % nx, k / nx);
-            border |= x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
-            let mut visit = |q: usize| {
-                if comp[q] == u32::MAX && zero(q) {
-                    comp[q] = n_comp;
+            u[k] = start_value(wv[k]);
+            for q in neighbours4(k % nx, k / nx, nx, ny) {
+                if inside(q) && !seen[q] && zero_mask[q] {
+                    seen[q] = true;
                     stack.push(q);
                 }
-            };
-            if x > 0 { visit(k - 1) }
-            if x + 1 < nx { visit(k + 1) }
-            if y > 0 { visit(k - nx) }
-            if y + 1 < ny { visit(k + nx) }
+            }
         }
-        n_comp += 1;
-        // A true dead zone is where the hue *starts*: around it the hue descent rises on
-        // every side (w just above 0). A patch where u crosses a multiple of 360° has
-        // w just below 360 on one side.
-        let (mut above, mut below) = (0usize, 0usize);
-        for &k in &members {
-            let (x, y) = (k % nx, k / nx);
-            let mut look = |q: usize| {
-                if comp[q] != n_comp - 1
-                    && let Ok((w, _)) = px[q]
-                {
-                    if w < 180.0 { above += 1 } else { below += 1 }
+        for s0 in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| y * nx + x)) {
+            if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
+                continue;
+            }
+            seen[s0] = true;
+            let mut members = vec![s0];
+            let mut i = 0;
+            while i < members.len() {
+                let k = members[i];
+                i += 1;
+                for q in neighbours4(k % nx, k / nx, nx, ny) {
+                    if !seen[q] && zero_mask[q] {
+                        seen[q] = true;
+                        members.push(q);
+                    }
                 }
-            };
-            if x > 0 { look(k - 1) }
-            if x + 1 < nx { look(k + 1) }
-            if y > 0 { look(k - nx) }
-            if y + 1 < ny { look(k + nx) }
-        }
-        let starts_here = members.len() >= 3 && above >= 3 && below * 20 <= above;
-        if border || starts_here {
-            for k in members {
-                if let Ok((w, _)) = px[k] {
-                    u[k] = if w > 180.0 { w - 360.0 } else { w };
+            }
+            let (mut above, mut below) = (0usize, 0usize);
+            for &k in &members {
+                for q in neighbours4(k % nx, k / nx, nx, ny) {
+                    if !zero_mask[q] && wv[q].is_finite() {
+                        if wv[q] < 180.0 {
+                            above += 1
+                        } else {
+                            below += 1
+                        }
+                    }
+                }
+            }
+            if members.len() >= 3 && above >= 3 && below * 20 <= above {
+                for k in members {
+                    u[k] = start_value(wv[k]);
                 }
             }
         }
     }
-    for k in 0..nx * ny {
-        if u[k].is_nan() {
-            continue;
+    if u.iter().all(|v| v.is_nan()) {
+        for k in 0..n {
+            if zero_mask[k] {
+                u[k] = start_value(wv[k]);
+            }
         }
-        push_neighbours(k, nx, ny, &px, &u, &mut heap);
+    }
+    drop(seen);
+    drop(in_box);
+    // Quality-guided growth.
+    let mut heap: BinaryHeap<(u64, Reverse<u32>)> = BinaryHeap::new();
+    let push = |k: usize, u: &[f32], heap: &mut BinaryHeap<(u64, Reverse<u32>)>| {
+        for q in neighbours4(k % nx, k / nx, nx, ny) {
+            if u[q].is_nan() && wv[q].is_finite() {
+                let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
+                // Reliability: small hue steps first, then high chroma.
+                let score = (180.0 - step).max(0.0) * 1e3 + chroma[q] as f64;
+                heap.push((score.to_bits(), Reverse(q as u32)));
+            }
+        }
+    };
+    // Only pixels in a box can border a pixel still to unwrap.
+    for &(x0, y0, x1, y1) in &boxes {
+        for k in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| y * nx + x)) {
+            if !u[k].is_nan()
+                && neighbours4(k % nx, k / nx, nx, ny).any(|q| u[q].is_nan() && wv[q].is_finite())
+            {
+                push(k, &u, &mut heap);
+            }
+        }
     }
     while let Some((_, Reverse(k))) = heap.pop() {
         let k = k as usize;
         if !u[k].is_nan() {
             continue;
         }
-        let Ok((w, _)) = px[k] else { continue };
-        let (x, y) = (k % nx, k / nx);
-        let (mut sum, mut n) = (0.0, 0);
-        for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
-            let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-            if xx >= 0 && yy >= 0 && xx < nx as i64 && yy < ny as i64 {
-                let v = u[yy as usize * nx + xx as usize];
-                if v.is_finite() {
-                    sum += v;
-                    n += 1;
-                }
+        let (mut sum, mut cnt) = (0.0f64, 0);
+        for q in neighbours4(k % nx, k / nx, nx, ny) {
+            if u[q].is_finite() {
+                sum += u[q] as f64;
+                cnt += 1;
             }
         }
-        let mean = sum / n.max(1) as f64;
-        u[k] = w + 360.0 * ((mean - w) / 360.0).round();
-        push_neighbours(k, nx, ny, &px, &u, &mut heap);
+        let w = wv[k] as f64;
+        let mean = sum / cnt.max(1) as f64;
+        u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
+        push(k, &u, &mut heap);
     }
     let (_, u_max) = cal.u_range_deg();
-    let mut theta = Vec::with_capacity(nx * ny);
-    let mut why = Vec::with_capacity(nx * ny);
-    for k in 0..nx * ny {
-        let (t, r) = match px[k] {
-            Err(r) => (f64::NAN, r),
-            Ok(_) if u[k].is_nan() => (f64::NAN, Invalid::Unreached),
-            Ok(_) if u[k] < tol => (0.0, Invalid::None),
-            Ok(_) if u[k] > u_max => (f64::NAN, Invalid::OutOfRange),
-            Ok(_) => match cal.theta_deg(u[k]) {
-                Some(t) => (t, Invalid::None),
-                None => (f64::NAN, Invalid::OutOfRange),
-            },
-        };
-        theta.push(t);
-        why.push(r);
-    }
+    let mut theta = vec![f64::NAN; n];
+    theta
+        .par_chunks_mut(nx.max(1))
+        .zip(reason.par_chunks_mut(nx.max(1)))
+        .enumerate()
+        .for_each(|(j, (trow, rrow))| {
+            for i in 0..nx {
+                let k = j * nx + i;
+                if rrow[i] != Invalid::None {
+                    continue;
+                }
+                let uk = u[k] as f64;
+                if uk.is_nan() {
+                    rrow[i] = Invalid::Unreached;
+                } else if uk < tol as f64 {
+                    trow[i] = 0.0;
+                } else if uk > u_max {
+                    rrow[i] = Invalid::OutOfRange;
+                } else {
+                    match cal.theta_deg(uk) {
+                        Some(t) => trow[i] = t,
+                        None => rrow[i] = Invalid::OutOfRange,
+                    }
+                }
+            }
+        });
     AngleMap {
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
-        invalid: Grid::from_vec(nx, ny, img.pixel_um(), why).expect("sized"),
+        invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),
     }
 }
 
-/// Queues the unwrapped pixel `k`'s neighbours, most reliable first: the smaller the
-/// wrapped hue step from `k`, the earlier (large steps, as at a droplet's rim, last).
-fn push_neighbours(
-    k: usize,
-    nx: usize,
-    ny: usize,
-    px: &[Result<(f64, f64), Invalid>],
-    u: &[f64],
-    heap: &mut BinaryHeap<(u64, Reverse<u32>)>,
-) {
-    let (x, y) = (k % nx, k / nx);
-    let Ok((wk, _)) = px[k] else { return };
-    for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
-        let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-        if xx < 0 || yy < 0 || xx >= nx as i64 || yy >= ny as i64 {
+/// Bounding boxes (inclusive, grown by one pixel) of the 8-connected clusters of
+/// pixels outside the dead zone.
+fn feature_boxes(zero: &[bool], nx: usize, ny: usize) -> Vec<(usize, usize, usize, usize)> {
+    let mut seen = vec![false; nx * ny];
+    let mut boxes = Vec::new();
+    for s0 in 0..nx * ny {
+        if zero[s0] || seen[s0] {
             continue;
         }
-        let q = yy as usize * nx + xx as usize;
-        if let Ok((wq, chroma)) = px[q]
-            && u[q].is_nan()
-        {
-            let step = crate::hue::unwrap_delta_deg(wk, wq).abs();
-            // Reliability: small steps first, then high chroma.
-            let score = (180.0 - step).max(0.0) * 1e3 + chroma;
-            heap.push((score.to_bits(), Reverse(q as u32)));
+        seen[s0] = true;
+        let mut stack = vec![s0];
+        let (mut x0, mut y0, mut x1, mut y1) = (nx, ny, 0, 0);
+        while let Some(k) = stack.pop() {
+            let (x, y) = (k % nx, k / nx);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                    if xx < 0 || yy < 0 || xx >= nx as i64 || yy >= ny as i64 {
+                        continue;
+                    }
+                    let q = yy as usize * nx + xx as usize;
+                    if !zero[q] && !seen[q] {
+                        seen[q] = true;
+                        stack.push(q);
+                    }
+                }
+            }
         }
+        boxes.push((
+            x0.saturating_sub(1),
+            y0.saturating_sub(1),
+            (x1 + 1).min(nx - 1),
+            (y1 + 1).min(ny - 1),
+        ));
     }
+    boxes
+}
+
+/// The in-frame 4-neighbours of `(x, y)`.
+#[inline]
+fn neighbours4(x: usize, y: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize> {
+    let k = y * nx + x;
+    [
+        (x > 0).then(|| k - 1),
+        (x + 1 < nx).then(|| k + 1),
+        (y > 0).then(|| k - nx),
+        (y + 1 < ny).then(|| k + nx),
+    ]
+    .into_iter()
+    .flatten()
 }

@@ -158,7 +158,12 @@ fn out_err(p: &Path, e: impl std::fmt::Display) -> ReconstructError {
 impl ReconstructJob {
     /// Runs the pipeline.
     pub fn run(&self) -> Result<ReconstructReport, ReconstructError> {
-        let solver = by_name(&self.solver).ok_or_else(|| {
+        let name = match (self.solver.as_str(), &self.source) {
+            ("auto", Source::Image { .. }) => crate::solver::IMAGE_SOLVER,
+            ("auto", Source::AngleField { .. }) => crate::solver::EXACT_INPUT_SOLVER,
+            (n, _) => n,
+        };
+        let solver = by_name(name).ok_or_else(|| {
             ReconstructError::Usage(format!(
                 "unknown solver {:?}; choose one of {}",
                 self.solver,

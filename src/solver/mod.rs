@@ -186,6 +186,11 @@ pub const SOLVER_NAMES: [&str; 9] = [
     "fmm2dc1", "fmm2dc2", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fsm1",
 ];
 
-/// The default solver: second-order fast marching with one defect correction (the most
-/// accurate stable scheme in BENCHMARKS.md).
-pub const DEFAULT_SOLVER: &str = "fmm2dc1";
+/// The default solver name: `auto` picks, per input, the scheme the benchmark found best
+/// (BENCHMARKS.md): [`EXACT_INPUT_SOLVER`] for angle fields, [`IMAGE_SOLVER`] for camera
+/// images, whose θ noise the defect correction would amplify.
+pub const DEFAULT_SOLVER: &str = "auto";
+/// Most accurate on exact θ: second-order marching with one defect correction.
+pub const EXACT_INPUT_SOLVER: &str = "fmm2dc1";
+/// Most accurate on noisy θ from images, and faster: second-order marching.
+pub const IMAGE_SOLVER: &str = "fmm2";
