@@ -12,7 +12,7 @@ fn main() {
     };
     for n in sizes {
         let c = paper_trig(n, 1.0);
-        for name in ["fmm2", "fmm2dc1", "fmm2dc1t", "fmm2dc2t", "fmm2dc3t"] {
+        for name in ["fmm1", "fmm2", "fmm3", "fmm2dc1"] {
             let s = by_name(name).unwrap();
             let p = Problem {
                 nx: n,

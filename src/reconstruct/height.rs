@@ -434,3 +434,50 @@ fn fill_invalid(slope: &mut [f64], valid: &[bool], cells: &[Cell], w: usize, h: 
     }
     holes.len()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::by_name;
+
+    fn run(theta: &Grid<f64>) -> Result<HeightResult, HeightError> {
+        let s = by_name("fmm2").unwrap();
+        heights(
+            theta,
+            &HeightParams {
+                flat_theta_deg: 0.0,
+                solver: s.as_ref(),
+                polarity: &|_, _| Polarity::Bump,
+                margin_px: 2,
+            },
+        )
+    }
+
+    #[test]
+    fn a_flat_field_has_no_feature_and_zero_height() {
+        let r = run(&Grid::filled(50, 40, 5.0, 0.0)).unwrap();
+        assert!(r.features.is_empty() && r.height_um.data().iter().all(|h| *h == 0.0));
+        assert_eq!(r.background_px, 2000);
+    }
+
+    #[test]
+    fn a_flat_top_inside_a_ring_belongs_to_the_feature_and_rises() {
+        // A mesa: sloped ring (θ = 1°) around a flat top (θ = 0) — the top is not reference.
+        let g = Grid::from_fn_par(60, 60, 5.0, |i, j| {
+            let r = ((i as f64 - 29.5).powi(2) + (j as f64 - 29.5).powi(2)).sqrt();
+            if (8.0..20.0).contains(&r) { 1.0 } else { 0.0 }
+        });
+        let r = run(&g).unwrap();
+        assert_eq!(r.features.len(), 1);
+        let top = *r.height_um.get(30, 30);
+        let expect = 12.0 * 5.0 * (0.5f64.to_radians()).tan();
+        assert!((top - expect).abs() < 0.1 * expect, "{top} vs {expect}");
+        assert!(r.background_tilt_deg.is_none());
+    }
+
+    #[test]
+    fn no_level_border_is_an_error() {
+        let e = run(&Grid::filled(20, 20, 5.0, 0.4)).unwrap_err();
+        assert!(e.to_string().contains("no level background"), "{e}");
+    }
+}

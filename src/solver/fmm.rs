@@ -15,9 +15,8 @@
 //! smaller value is kept, which removes most of the 4-neighbour scheme's error along
 //! diagonals.
 
+use super::heap::IndexedHeap;
 use super::{Cell, HeightSolver, Problem, Solution, SolveReport, SolverError, Termination};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::time::Instant;
 
 /// Which neighbours the update uses.
@@ -194,7 +193,7 @@ impl HeightSolver for FastMarching {
                 (-1, 1),
             ],
         };
-        let mut heap: BinaryHeap<Reverse<(u64, u32)>> = BinaryHeap::new();
+        let mut heap = IndexedHeap::new(n);
         let s = p.spacing_um;
         let (ix, iy) = (nx as isize, ny as isize);
         let inside = |x: isize, y: isize| x >= 0 && y >= 0 && x < ix && y < iy;
@@ -219,15 +218,11 @@ impl HeightSolver for FastMarching {
                 let v = self.update(&g, x, y, slope[k], s);
                 u[k] = v;
                 state[k] = TRIAL;
-                heap.push(Reverse((v.to_bits(), k as u32)));
+                heap.push_or_decrease(k, &u);
             }
         }
         let mut accepted = 0;
-        while let Some(Reverse((bits, k))) = heap.pop() {
-            let k = k as usize;
-            if state[k] == KNOWN || bits != u[k].to_bits() {
-                continue;
-            }
+        while let Some(k) = heap.pop(&u) {
             state[k] = KNOWN;
             accepted += 1;
             let (x, y) = ((k % nx) as isize, (k / nx) as isize);
@@ -250,7 +245,7 @@ impl HeightSolver for FastMarching {
                 if v < u[q] {
                     u[q] = v;
                     state[q] = TRIAL;
-                    heap.push(Reverse((v.to_bits(), q as u32)));
+                    heap.push_or_decrease(q, &u);
                 }
             }
         }
@@ -383,5 +378,135 @@ impl HeightSolver for DefectCorrected {
             ..sol.report
         };
         Ok(sol)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::cases::paper_trig;
+    use crate::solver::{by_name, fsm::FastSweeping};
+
+    fn ramp(n: usize, slope: f64) -> (Vec<f64>, Vec<Cell>) {
+        // Reference along the left column; constant slope elsewhere: h = slope·x exactly.
+        let cells = (0..n * n)
+            .map(|k| {
+                if k % n == 0 {
+                    Cell::Reference
+                } else {
+                    Cell::Unknown
+                }
+            })
+            .collect();
+        (vec![slope; n * n], cells)
+    }
+
+    #[test]
+    fn a_plane_is_exact_for_every_order() {
+        let (s, c) = ramp(20, 0.03);
+        for order in 1..=3 {
+            let fm = FastMarching {
+                order,
+                stencil: Stencil::Four,
+            };
+            let sol = fm
+                .solve(&Problem {
+                    nx: 20,
+                    ny: 20,
+                    spacing_um: 2.0,
+                    slope: &s,
+                    cells: &c,
+                })
+                .unwrap();
+            for (k, h) in sol.height_um.iter().enumerate() {
+                assert!(
+                    (h - 0.03 * 2.0 * (k % 20) as f64).abs() < 1e-12,
+                    "order {order}"
+                );
+            }
+            assert_eq!(sol.report.iterations, 20 * 19);
+        }
+    }
+
+    #[test]
+    fn second_order_beats_first_and_defect_correction_beats_second() {
+        let c = paper_trig(96, 1.0);
+        let err = |name: &str| {
+            let p = Problem {
+                nx: 96,
+                ny: 96,
+                spacing_um: c.spacing_um,
+                slope: &c.slope,
+                cells: &c.cells,
+            };
+            c.errors(&by_name(name).unwrap().solve(&p).unwrap().height_um)
+                .0
+        };
+        let (e1, e2, edc) = (err("fmm1"), err("fmm2"), err("fmm2dc1"));
+        assert!(e2 < e1 / 5.0 && edc < e2, "{e1} {e2} {edc}");
+        let p = Problem {
+            nx: 96,
+            ny: 96,
+            spacing_um: c.spacing_um,
+            slope: &c.slope,
+            cells: &c.cells,
+        };
+        let fsm = FastSweeping::default().solve(&p).unwrap();
+        assert_eq!(
+            fsm.report.termination,
+            crate::solver::Termination::Converged
+        );
+        assert!(
+            (c.errors(&fsm.height_um).0 - e1).abs() < 1e-9,
+            "fsm1 and fmm1 solve the same scheme"
+        );
+    }
+
+    #[test]
+    fn unreachable_and_bad_problems() {
+        let mut cells = vec![Cell::Unknown; 9];
+        cells[0] = Cell::Reference;
+        cells[1] = Cell::Outside;
+        cells[3] = Cell::Outside;
+        cells[4] = Cell::Outside;
+        let slope = vec![0.1; 9];
+        let sol = by_name("fmm2")
+            .unwrap()
+            .solve(&Problem {
+                nx: 3,
+                ny: 3,
+                spacing_um: 1.0,
+                slope: &slope,
+                cells: &cells,
+            })
+            .unwrap();
+        assert_eq!(sol.report.unreached, 5);
+        assert!(sol.height_um[8].is_nan() && sol.height_um[0] == 0.0);
+        let bad = vec![f64::NAN; 9];
+        assert!(matches!(
+            by_name("fmm2").unwrap().solve(&Problem {
+                nx: 3,
+                ny: 3,
+                spacing_um: 1.0,
+                slope: &bad,
+                cells: &cells
+            }),
+            Err(SolverError::BadSlope { .. })
+        ));
+        let none = vec![Cell::Unknown; 9];
+        assert_eq!(
+            by_name("fsm1")
+                .unwrap()
+                .solve(&Problem {
+                    nx: 3,
+                    ny: 3,
+                    spacing_um: 1.0,
+                    slope: &slope,
+                    cells: &none
+                })
+                .unwrap_err(),
+            SolverError::NoReference
+        );
+        assert!(by_name("nonsense").is_none() && by_name("fmm2dc11").is_none());
     }
 }

@@ -15,6 +15,7 @@
 pub mod cases;
 pub mod fmm;
 pub mod fsm;
+pub mod heap;
 
 use std::time::Duration;
 
