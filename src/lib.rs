@@ -23,6 +23,7 @@ pub mod geometry;
 pub mod grid;
 pub mod hue;
 pub mod imageio;
+pub mod metrology;
 pub mod protocol;
 pub mod reconstruct;
 pub mod render;

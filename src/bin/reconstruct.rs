@@ -2,6 +2,7 @@
 //! map α = θ/2 and the height map.
 
 use clap::Parser;
+use oneshot_brdf::reconstruct::batch::{BatchReport, expand_inputs, run_batch};
 use oneshot_brdf::reconstruct::height::Polarity;
 use oneshot_brdf::reconstruct::input::parse_pixel_size_um;
 use oneshot_brdf::reconstruct::job::{AngleKind, AngleUnit, ReconstructJob, Source};
@@ -28,13 +29,15 @@ use std::process::ExitCode;
 #[derive(Parser, Debug)]
 #[command(version, about, long_about)]
 struct Args {
-    /// RGB image (8/16-bit PNG or TIFF).
+    /// RGB image(s) (8/16-bit PNG or TIFF) or folders of them. With more than one image
+    /// (or a folder) the batch mode writes OUT/<nnnnn-name>/ per image and
+    /// OUT/summary.csv, and continues past bad images (exit code 2 at the end).
     #[arg(
         value_name = "IMAGE",
         required_unless_present = "angle_field",
         conflicts_with = "angle_field"
     )]
-    image: Option<PathBuf>,
+    image: Vec<PathBuf>,
     /// Calibration from gonio-calibrate (needed with IMAGE).
     #[arg(long, value_name = "fit.json", required_unless_present = "angle_field")]
     calib: Option<PathBuf>,
@@ -79,6 +82,15 @@ struct Args {
     /// Do not write the PLY mesh.
     #[arg(long)]
     no_mesh: bool,
+    /// Do not write the Gwyddion Simple Field file height.gsf.
+    #[arg(long)]
+    no_gsf: bool,
+    /// Do not write the OpenGPS X3P file height.x3p.
+    #[arg(long)]
+    no_x3p: bool,
+    /// Profile line X0,Y0:X1,Y1 in pixels (default: horizontal through the highest peak).
+    #[arg(long, value_name = "X0,Y0:X1,Y1")]
+    profile: Option<String>,
     /// Refuse inputs that would need more memory than this, MiB.
     #[arg(long, default_value_t = 8192)]
     max_memory_mib: u64,
@@ -103,114 +115,183 @@ fn parse_xy(s: &str) -> Result<[usize; 2], String> {
     }
 }
 
-fn main() -> ExitCode {
-    let a = Args::parse();
-    let run = || -> Result<_, String> {
-        let pixel_um = a
-            .pixel_size
-            .as_deref()
-            .map(parse_pixel_size_um)
-            .transpose()
-            .map_err(|e| e.to_string())?;
-        let system = a
-            .system
-            .as_deref()
-            .map(SystemDefinition::load)
-            .transpose()
-            .map_err(|e| e.to_string())?;
-        let dents = a
-            .dent
-            .iter()
-            .map(|s| parse_xy(s))
-            .collect::<Result<Vec<_>, _>>()?;
-        if !(a.flat_theta_deg.is_finite() && a.flat_theta_deg >= 0.0) {
-            return Err(format!(
-                "--flat-theta-deg must be ≥ 0, got {}",
-                a.flat_theta_deg
-            ));
-        }
-        let source = match (&a.image, &a.angle_field) {
-            (Some(img), None) => Source::Image {
-                path: img.clone(),
-                fit: a.calib.clone().ok_or("IMAGE needs --calib fit.json")?,
-                srgb: a.srgb,
-            },
-            (None, Some(f)) => Source::AngleField {
-                path: f.clone(),
-                kind: a.angle_kind,
-                unit: a.angle_unit,
-            },
-            _ => return Err("give an IMAGE with --calib, or --angle-field FILE".into()),
-        };
-        let job = ReconstructJob {
-            source,
-            pixel_um,
-            system,
-            out_dir: a.out.clone(),
-            solver: a.solver.clone(),
-            polarity: match a.polarity {
-                PolarityArg::Bump => Polarity::Bump,
-                PolarityArg::Dent => Polarity::Dent,
-            },
-            dents,
-            inclination_only: a.inclination_only,
-            flat_theta_deg: a.flat_theta_deg,
-            max_memory_mib: a.max_memory_mib,
-            mesh: !a.no_mesh,
-        };
-        job.run().map_err(|e| e.to_string())
+fn parse_line(s: &str) -> Result<[f64; 4], String> {
+    let bad = || format!("--profile {s:?}: expected X0,Y0:X1,Y1 in pixels");
+    let (a, b) = s.split_once(':').ok_or_else(bad)?;
+    let p = |t: &str| -> Result<(f64, f64), String> {
+        let (x, y) = t.split_once(',').ok_or_else(bad)?;
+        Ok((
+            x.trim().parse().map_err(|_| bad())?,
+            y.trim().parse().map_err(|_| bad())?,
+        ))
     };
-    match run() {
-        Ok(r) => {
+    let ((x0, y0), (x1, y1)) = (p(a)?, p(b)?);
+    Ok([x0, y0, x1, y1])
+}
+
+enum Outcome {
+    Single(Box<oneshot_brdf::reconstruct::job::ReconstructReport>),
+    Batch(BatchReport),
+}
+
+fn run(a: &Args) -> Result<Outcome, String> {
+    let pixel_um = a
+        .pixel_size
+        .as_deref()
+        .map(parse_pixel_size_um)
+        .transpose()
+        .map_err(|e| e.to_string())?;
+    let system = a
+        .system
+        .as_deref()
+        .map(SystemDefinition::load)
+        .transpose()
+        .map_err(|e| e.to_string())?;
+    let dents = a
+        .dent
+        .iter()
+        .map(|s| parse_xy(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if !(a.flat_theta_deg.is_finite() && a.flat_theta_deg >= 0.0) {
+        return Err(format!(
+            "--flat-theta-deg must be ≥ 0, got {}",
+            a.flat_theta_deg
+        ));
+    }
+    let source = match (a.image.first(), &a.angle_field) {
+        (Some(img), None) => Source::Image {
+            path: img.clone(),
+            fit: a.calib.clone().ok_or("IMAGE needs --calib fit.json")?,
+            srgb: a.srgb,
+        },
+        (None, Some(f)) => Source::AngleField {
+            path: f.clone(),
+            kind: a.angle_kind,
+            unit: a.angle_unit,
+        },
+        _ => return Err("give an IMAGE with --calib, or --angle-field FILE".into()),
+    };
+    let job = ReconstructJob {
+        source,
+        pixel_um,
+        system,
+        out_dir: a.out.clone(),
+        solver: a.solver.clone(),
+        polarity: match a.polarity {
+            PolarityArg::Bump => Polarity::Bump,
+            PolarityArg::Dent => Polarity::Dent,
+        },
+        dents,
+        inclination_only: a.inclination_only,
+        flat_theta_deg: a.flat_theta_deg,
+        max_memory_mib: a.max_memory_mib,
+        mesh: !a.no_mesh,
+        gsf: !a.no_gsf,
+        x3p: !a.no_x3p,
+        profile: a.profile.as_deref().map(parse_line).transpose()?,
+    };
+    if a.image.len() > 1 || a.image.first().is_some_and(|p| p.is_dir()) {
+        let images = expand_inputs(&a.image)?;
+        let bar = indicatif::ProgressBar::new(images.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} images, ETA {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        let r = run_batch(&job, &images, &a.out, |d, _| bar.set_position(d as u64));
+        bar.finish_and_clear();
+        return r.map(Outcome::Batch);
+    }
+    job.run()
+        .map(|r| Outcome::Single(Box::new(r)))
+        .map_err(|e| e.to_string())
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let a = Args::parse();
+    match run(&a) {
+        Ok(Outcome::Single(r)) => {
             for w in &r.warnings {
                 eprintln!("warning: {w}");
             }
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
             } else {
-                let t = &r.timings;
-                println!(
-                    "{}: {}×{} px at {:.3} µm, max inclination {:.3}°, {} feature(s); decode {:.3} s, angle {:.3} s, height {:.3} s, write {:.3} s",
-                    r.input,
-                    r.size_px[0],
-                    r.size_px[1],
-                    r.pixel_um,
-                    r.max_inclination_deg,
-                    r.features.len(),
-                    t.decode_s,
-                    t.angle_s,
-                    t.height_s,
-                    t.write_s
-                );
-                if !r.features.is_empty() {
-                    println!(
-                        "  #  peak µm   volume mm³   footprint mm²  max α°   edge α°  polarity"
-                    );
-                    for f in &r.features {
-                        println!(
-                            "  {:<2} {:>8.3} {:>12.6} {:>14.4} {:>7.3} {:>9.3}  {:?}",
-                            f.label,
-                            f.peak_height_um,
-                            f.volume_um3 * 1e-9,
-                            f.footprint_mm2,
-                            f.max_inclination_deg,
-                            f.edge_contact_angle_deg,
-                            f.polarity
-                        );
-                    }
-                }
-                for (k, v) in &r.invalid_px {
-                    println!("  invalid pixels ({k}): {v}");
-                }
-                for f in &r.files {
-                    println!("  wrote {}", f.display());
-                }
+                print_report(&r);
             }
             ExitCode::SUCCESS
+        }
+        Ok(Outcome::Batch(r)) => {
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
+            } else {
+                println!(
+                    "batch: {} ok, {} failed in {:.1} s ({:.2} images/s); summary in {}",
+                    r.ok,
+                    r.failed.len(),
+                    r.elapsed_s,
+                    r.images_per_s,
+                    r.summary_csv.display()
+                );
+            }
+            for (_, why) in &r.failed {
+                eprintln!("error: {why}");
+            }
+            if r.failed.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(2)
+            }
         }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(2)
         }
+    }
+}
+
+fn print_report(r: &oneshot_brdf::reconstruct::job::ReconstructReport) {
+    let t = &r.timings;
+    println!(
+        "{}: {}×{} px at {:.3} µm, max inclination {:.3}°, {} feature(s); decode {:.3} s, angle {:.3} s, height {:.3} s, write {:.3} s",
+        r.input,
+        r.size_px[0],
+        r.size_px[1],
+        r.pixel_um,
+        r.max_inclination_deg,
+        r.features.len(),
+        t.decode_s,
+        t.angle_s,
+        t.height_s,
+        t.write_s
+    );
+    if !r.features.is_empty() {
+        println!("  #  peak µm   volume mm³   footprint mm²  max α°   edge α°  polarity");
+        for f in &r.features {
+            println!(
+                "  {:<2} {:>8.3} {:>12.6} {:>14.4} {:>7.3} {:>9.3}  {:?}",
+                f.label,
+                f.peak_height_um,
+                f.volume_um3 * 1e-9,
+                f.footprint_mm2,
+                f.max_inclination_deg,
+                f.edge_contact_angle_deg,
+                f.polarity
+            );
+        }
+    }
+    if let Some(i) = &r.iso {
+        println!(
+            "  ISO 25178-2 (field, plane-levelled): Sa {:.4} µm  Sq {:.4} µm  Sp {:.4} µm  Sv {:.4} µm  Sz {:.4} µm  Ssk {:.3}  Sku {:.3}",
+            i.Sa, i.Sq, i.Sp, i.Sv, i.Sz, i.Ssk, i.Sku
+        );
+    }
+    for (k, v) in &r.invalid_px {
+        println!("  invalid pixels ({k}): {v}");
+    }
+    for f in &r.files {
+        println!("  wrote {}", f.display());
     }
 }

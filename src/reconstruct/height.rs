@@ -39,6 +39,8 @@ pub struct FeatureSummary {
     pub edge_contact_angle_deg: f64,
     /// Invalid pixels filled before solving.
     pub filled_px: usize,
+    /// ISO 25178-2 height parameters over the bounding box (filled in by the job).
+    pub iso: Option<crate::metrology::iso::IsoHeight>,
     /// The solver's report.
     pub solve: SolveReport,
 }
@@ -353,6 +355,7 @@ fn solve_feature(
             0.0
         },
         filled_px,
+        iso: None,
         solve: sol.report,
     };
     Ok((out, summary))

@@ -80,6 +80,12 @@ pub struct ReconstructJob {
     pub max_memory_mib: u64,
     /// Write the PLY mesh.
     pub mesh: bool,
+    /// Write `height.gsf`.
+    pub gsf: bool,
+    /// Write `height.x3p`.
+    pub x3p: bool,
+    /// Profile line `[x0, y0, x1, y1]` in pixels; through the highest peak when `None`.
+    pub profile: Option<[f64; 4]>,
 }
 
 /// Why a reconstruction failed; `exit_code` is 2 for bad input.
@@ -138,6 +144,8 @@ pub struct ReconstructReport {
     pub timings: Timings,
     /// Features.
     pub features: Vec<FeatureSummary>,
+    /// ISO 25178-2 height parameters of the whole field (after plane levelling).
+    pub iso: Option<crate::metrology::iso::IsoHeight>,
     /// Largest inclination over the frame, degrees.
     pub max_inclination_deg: f64,
     /// Invalid pixels by reason.
@@ -315,7 +323,47 @@ impl ReconstructJob {
         let p = self.out_dir.join("inclination.png");
         write_colour_map(&p, &alpha_deg).map_err(|e| out_err(&p, e))?;
         files.push(p);
+        let mut iso = None;
         if let Some(h) = &height {
+            use crate::metrology::{export, iso::iso_height, profile};
+            iso = iso_height(h, 0, 0, nx - 1, ny - 1);
+            for f in &mut features {
+                let b = f.bbox_px;
+                f.iso = iso_height(h, b[0], b[1], b[2], b[3]);
+            }
+            let date = crate::calib::job::record_date();
+            if self.gsf {
+                let p = self.out_dir.join("height.gsf");
+                export::write_gsf(&p, h, "oneshot-brdf height").map_err(|e| out_err(&p, e))?;
+                files.push(p);
+            }
+            if self.x3p {
+                let p = self.out_dir.join("height.x3p");
+                export::write_x3p(&p, h, &date, "oneshot-brdf height map")
+                    .map_err(|e| out_err(&p, e))?;
+                files.push(p);
+            }
+            let line = self.profile.or_else(|| {
+                features
+                    .iter()
+                    .max_by(|a, b| a.peak_height_um.total_cmp(&b.peak_height_um))
+                    .map(|f| {
+                        let y = f.peak_px[1] as f64;
+                        [0.0, y, (nx - 1) as f64, y]
+                    })
+            });
+            if let Some(l) = line {
+                let samples = profile::sample_line(h, [l[0], l[1]], [l[2], l[3]]);
+                let label = format!("({:.0},{:.0}) to ({:.0},{:.0}) px", l[0], l[1], l[2], l[3]);
+                files.extend(
+                    profile::write_profile(&self.out_dir, &samples, &label).map_err(|e| {
+                        ReconstructError::Output {
+                            path: self.out_dir.display().to_string(),
+                            msg: e,
+                        }
+                    })?,
+                );
+            }
             w("height.tiff", h, &mut files)?;
             let p = self.out_dir.join("height.png");
             write_colour_map(&p, h).map_err(|e| out_err(&p, e))?;
@@ -336,6 +384,7 @@ impl ReconstructJob {
             solver: (!self.inclination_only).then(|| solver.name()),
             timings: t,
             features,
+            iso,
             max_inclination_deg: max_alpha,
             invalid_px,
             warnings,

@@ -7,6 +7,7 @@
 //! * [`output`] – float TIFFs, colour maps with a scale bar, PLY mesh, `summary.json`.
 //! * [`job`] – the whole pipeline with per-stage timings.
 
+pub mod batch;
 pub mod height;
 pub mod huemap;
 pub mod input;
