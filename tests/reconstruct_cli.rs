@@ -412,3 +412,52 @@ fn bad_input_is_refused_with_one_line_and_exit_code_2() {
         assert!(!e.contains("panicked"));
     }
 }
+
+#[test]
+fn features_with_overlapping_boxes_unwrap_and_solve_independently() {
+    // Regression (found by the batch benchmark): neighbours whose bounding boxes overlap
+    // once leaked a wrong dead-zone seed from one box into the other's hue rings.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene_file(
+        dir.path(),
+        "close.json",
+        r#"{"width_px":1024,"height_px":1024,"seed":10,"features":[
+            {"type":"gaussian","height_um":10,"sigma_um":230,"center_um":[-1300,-100]},
+            {"type":"gaussian","height_um":9,"sigma_um":240,"center_um":[0,0]},
+            {"type":"gaussian","height_um":7,"sigma_um":170,"center_um":[-800,700]},
+            {"type":"gaussian","height_um":8,"sigma_um":220,"center_um":[1300,-50]}]}"#,
+    );
+    let sim = dir.path().join("s");
+    simulate(&scene, &sim, &[]);
+    let out = dir.path().join("r");
+    let fit = root().join("calib-data/calibration/fit.json");
+    let o = reconstruct(&[
+        "--calib",
+        fit.to_str().unwrap(),
+        sim.join("image.png").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The inclination map must follow the truth everywhere (the old bug showed a whole
+    // hue ring wrong by one wrap, i.e. ~0.5°). Heights are not compared: between these
+    // merged Gaussians the saddle's slope falls into the dead zone, so the saddle joins
+    // the flat reference at h = 0 while its true height is ~0.4 µm (a limitation of
+    // Eq. 5 with a dead zone, see the README).
+    let a = read_f32_tiff(&out.join("inclination.tiff")).unwrap();
+    let t = read_f32_tiff(&sim.join("theta_deg.tiff")).unwrap();
+    let worst = a
+        .data()
+        .iter()
+        .zip(t.data())
+        .filter(|(x, _)| x.is_finite())
+        .map(|(x, y)| (*x as f64 - *y as f64 / 2.0).abs())
+        .fold(0.0, f64::max);
+    eprintln!("close features: worst |α − α_true| = {worst:.4}°");
+    assert!(
+        worst < 0.08,
+        "dead-zone pixels may be off by up to half its θ (0.065° in α): {worst}"
+    );
+    let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+    assert!(h.data().iter().all(|v| v.is_finite()));
+}

@@ -131,50 +131,66 @@ fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>
         comps.push(pix);
         boxes.push((x0, y0, x1, y1));
     }
-    // Flat pixels enclosed by a feature join it.
-    let mut reached = vec![false; n];
-    for (i, &(x0, y0, x1, y1)) in boxes.iter().enumerate() {
-        let (x0, y0, x1, y1) = (
-            x0.saturating_sub(1),
-            y0.saturating_sub(1),
-            (x1 + 1).min(nx - 1),
-            (y1 + 1).min(ny - 1),
-        );
-        let inside = |q: usize| {
-            let (x, y) = (q % nx, q / nx);
-            x >= x0 && x <= x1 && y >= y0 && y <= y1
-        };
-        let mut stack = Vec::new();
+    // Flat pixels enclosed by a feature join it: inside the boxes, only flat pixels
+    // connected through flat pixels to the flat ground outside every box (or to the
+    // frame border) are background.
+    let grown: Vec<(usize, usize, usize, usize)> = boxes
+        .iter()
+        .map(|&(x0, y0, x1, y1)| {
+            (
+                x0.saturating_sub(1),
+                y0.saturating_sub(1),
+                (x1 + 1).min(nx - 1),
+                (y1 + 1).min(ny - 1),
+            )
+        })
+        .collect();
+    let mut in_box = vec![false; n];
+    for &(x0, y0, x1, y1) in &grown {
         for y in y0..=y1 {
-            for x in x0..=x1 {
-                let k = y * nx + x;
-                if (x == x0 || x == x1 || y == y0 || y == y1) && bg[k] && !reached[k] {
-                    reached[k] = true;
-                    stack.push(k);
-                }
+            in_box[y * nx + x0..=y * nx + x1]
+                .iter_mut()
+                .for_each(|b| *b = true);
+        }
+    }
+    let nb = |k: usize| {
+        let (x, y) = (k % nx, k / nx);
+        [
+            (x > 0).then(|| k - 1),
+            (x + 1 < nx).then(|| k + 1),
+            (y > 0).then(|| k - nx),
+            (y + 1 < ny).then(|| k + nx),
+        ]
+        .into_iter()
+        .flatten()
+    };
+    let mut reached = vec![false; n];
+    let mut stack = Vec::new();
+    for &(x0, y0, x1, y1) in &grown {
+        let edge = (x0..=x1)
+            .flat_map(|x| [(x, y0), (x, y1)])
+            .chain((y0..=y1).flat_map(|y| [(x0, y), (x1, y)]));
+        for (x, y) in edge {
+            let k = y * nx + x;
+            if !bg[k] || reached[k] {
+                continue;
+            }
+            let on_frame = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
+            if on_frame || nb(k).any(|q| !in_box[q] && bg[q]) {
+                reached[k] = true;
+                stack.push(k);
             }
         }
-        while let Some(k) = stack.pop() {
-            let (x, y) = (k % nx, k / nx);
-            let mut visit = |q: usize| {
-                if inside(q) && bg[q] && !reached[q] {
-                    reached[q] = true;
-                    stack.push(q);
-                }
-            };
-            if x > 0 {
-                visit(k - 1)
-            }
-            if x + 1 < nx {
-                visit(k + 1)
-            }
-            if y > 0 {
-                visit(k - nx)
-            }
-            if y + 1 < ny {
-                visit(k + nx)
+    }
+    while let Some(k) = stack.pop() {
+        for q in nb(k) {
+            if in_box[q] && bg[q] && !reached[q] {
+                reached[q] = true;
+                stack.push(q);
             }
         }
+    }
+    for (i, &(x0, y0, x1, y1)) in grown.iter().enumerate() {
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let k = y * nx + x;

@@ -137,32 +137,39 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             *uk = start_value(wv[k]);
         }
     });
+    // Inside the boxes, background is what connects through dead-zone pixels to the
+    // background outside every box (or to the frame border).
     let mut seen = vec![false; n];
+    let mut stack: Vec<usize> = Vec::new();
     for &(x0, y0, x1, y1) in &boxes {
-        let inside = |q: usize| {
-            let (x, y) = (q % nx, q / nx);
-            x >= x0 && x <= x1 && y >= y0 && y <= y1
-        };
-        let mut stack: Vec<usize> = Vec::new();
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let k = y * nx + x;
-                let edge = x == x0 || x == x1 || y == y0 || y == y1;
-                if edge && zero_mask[k] && !seen[k] {
-                    seen[k] = true;
-                    stack.push(k);
-                }
+        let edge = (x0..=x1)
+            .flat_map(|x| [(x, y0), (x, y1)])
+            .chain((y0..=y1).flat_map(|y| [(x0, y), (x1, y)]));
+        for (x, y) in edge {
+            let k = y * nx + x;
+            if !zero_mask[k] || seen[k] {
+                continue;
+            }
+            let on_frame = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
+            if on_frame || neighbours4(x, y, nx, ny).any(|q| !in_box[q] && zero_mask[q]) {
+                seen[k] = true;
+                stack.push(k);
             }
         }
-        while let Some(k) = stack.pop() {
-            u[k] = start_value(wv[k]);
-            for q in neighbours4(k % nx, k / nx, nx, ny) {
-                if inside(q) && !seen[q] && zero_mask[q] {
-                    seen[q] = true;
-                    stack.push(q);
-                }
+    }
+    while let Some(k) = stack.pop() {
+        u[k] = start_value(wv[k]);
+        for q in neighbours4(k % nx, k / nx, nx, ny) {
+            if in_box[q] && !seen[q] && zero_mask[q] {
+                seen[q] = true;
+                stack.push(q);
             }
         }
+    }
+    // Interior dead-zone patches where the hue *starts* (candidates; used only if the
+    // growth from the background alone goes wrong, see below).
+    let mut interior: Vec<Vec<usize>> = Vec::new();
+    for &(x0, y0, x1, y1) in &boxes {
         for s0 in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| y * nx + x)) {
             if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
                 continue;
@@ -193,9 +200,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
                 }
             }
             if members.len() >= 3 && above >= 3 && below * 20 <= above {
-                for k in members {
-                    u[k] = start_value(wv[k]);
-                }
+                interior.push(members);
             }
         }
     }
@@ -208,44 +213,83 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     }
     drop(seen);
     drop(in_box);
-    // Quality-guided growth.
-    let mut heap: BinaryHeap<(u64, Reverse<u32>)> = BinaryHeap::new();
-    let push = |k: usize, u: &[f32], heap: &mut BinaryHeap<(u64, Reverse<u32>)>| {
-        for q in neighbours4(k % nx, k / nx, nx, ny) {
-            if u[q].is_nan() && wv[q].is_finite() {
-                let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
-                // Reliability: small hue steps first, then high chroma.
-                let score = (180.0 - step).max(0.0) * 1e3 + chroma[q] as f64;
-                heap.push((score.to_bits(), Reverse(q as u32)));
+    // Quality-guided growth, from the background alone first. Smooth features unwrap
+    // correctly from outside (their apex comes out at u ≈ 0 by itself). A hue jump of
+    // more than 180° at a slope discontinuity (a droplet's rim) takes a wrong branch,
+    // which shows as an impossible u < 0 inside; then the growth is redone with the
+    // interior patches where the hue starts (the droplet's flat top) as extra seeds.
+    let grow = |u: &mut Vec<f32>| {
+        let mut heap: BinaryHeap<(u64, Reverse<u32>)> = BinaryHeap::new();
+        let push = |k: usize, u: &[f32], heap: &mut BinaryHeap<(u64, Reverse<u32>)>| {
+            for q in neighbours4(k % nx, k / nx, nx, ny) {
+                if u[q].is_nan() && wv[q].is_finite() {
+                    let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
+                    // Reliability: small hue steps first, then high chroma.
+                    let score = (180.0 - step).max(0.0) * 1e3 + chroma[q] as f64;
+                    heap.push((score.to_bits(), Reverse(q as u32)));
+                }
             }
+        };
+        // Only pixels in a box can border a pixel still to unwrap.
+        for &(x0, y0, x1, y1) in &boxes {
+            for k in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| y * nx + x)) {
+                if !u[k].is_nan()
+                    && neighbours4(k % nx, k / nx, nx, ny)
+                        .any(|q| u[q].is_nan() && wv[q].is_finite())
+                {
+                    push(k, u, &mut heap);
+                }
+            }
+        }
+        while let Some((_, Reverse(k))) = heap.pop() {
+            let k = k as usize;
+            if !u[k].is_nan() {
+                continue;
+            }
+            let (mut sum, mut cnt) = (0.0f64, 0);
+            for q in neighbours4(k % nx, k / nx, nx, ny) {
+                if u[q].is_finite() {
+                    sum += u[q] as f64;
+                    cnt += 1;
+                }
+            }
+            let w = wv[k] as f64;
+            let mean = sum / cnt.max(1) as f64;
+            u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
+            push(k, u, &mut heap);
         }
     };
-    // Only pixels in a box can border a pixel still to unwrap.
-    for &(x0, y0, x1, y1) in &boxes {
-        for k in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| y * nx + x)) {
-            if !u[k].is_nan()
-                && neighbours4(k % nx, k / nx, nx, ny).any(|q| u[q].is_nan() && wv[q].is_finite())
-            {
-                push(k, &u, &mut heap);
+    let seeds_only = if interior.is_empty() {
+        None
+    } else {
+        Some(u.clone())
+    };
+    grow(&mut u);
+    // Regions the background cannot reach (cut off by unreadable pixels, e.g. slopes
+    // beyond the filter's edge) start from their own interior patches.
+    let cut_off: Vec<&Vec<usize>> = interior
+        .iter()
+        .filter(|p| p.iter().all(|&k| u[k].is_nan()))
+        .collect();
+    if !cut_off.is_empty() {
+        for patch in cut_off {
+            for &k in patch {
+                u[k] = start_value(wv[k]);
             }
         }
+        grow(&mut u);
     }
-    while let Some((_, Reverse(k))) = heap.pop() {
-        let k = k as usize;
-        if !u[k].is_nan() {
-            continue;
-        }
-        let (mut sum, mut cnt) = (0.0f64, 0);
-        for q in neighbours4(k % nx, k / nx, nx, ny) {
-            if u[q].is_finite() {
-                sum += u[q] as f64;
-                cnt += 1;
+    let impossible = -(30.0f32.max(10.0 * tol));
+    if let Some(mut again) = seeds_only
+        && u.iter().any(|&v| v < impossible)
+    {
+        for patch in &interior {
+            for &k in patch {
+                again[k] = start_value(wv[k]);
             }
         }
-        let w = wv[k] as f64;
-        let mean = sum / cnt.max(1) as f64;
-        u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
-        push(k, &u, &mut heap);
+        grow(&mut again);
+        u = again;
     }
     let (_, u_max) = cal.u_range_deg();
     let mut theta = vec![f64::NAN; n];
