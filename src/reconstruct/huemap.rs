@@ -5,8 +5,8 @@
 //! clipped or unsaturated are masked. The 360° ambiguity is removed by quality-guided
 //! unwrapping: seeds are the dead-zone patches (w ≈ 0: the level background and compact
 //! flat tops), and pixels are
-//! added most reliable first (the smallest hue step from an unwrapped neighbour, then
-//! the highest chroma), each taking the
+//! added most reliable first (the smallest hue step from an unwrapped neighbour, by a
+//! bucket queue of whole degrees), each taking the
 //! branch `w + 360k` nearest to the mean of its already unwrapped 4-neighbours. The
 //! unwrapped u maps to θ through the calibration's dense table; u within the dead-zone
 //! tolerance maps to θ = 0 (flat), u beyond the calibrated range is masked.
@@ -15,8 +15,6 @@ use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
 use rayon::prelude::*;
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 /// Why a pixel has no angle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -219,14 +217,17 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     // which shows as an impossible u < 0 inside; then the growth is redone with the
     // interior patches where the hue starts (the droplet's flat top) as extra seeds.
     let grow = |u: &mut Vec<f32>| {
-        let mut heap: BinaryHeap<(u64, Reverse<u32>)> = BinaryHeap::new();
-        let push = |k: usize, u: &[f32], heap: &mut BinaryHeap<(u64, Reverse<u32>)>| {
+        // A bucket queue keyed by the hue step in whole degrees (smallest first): O(1)
+        // per pixel; within a bucket, last in first out.
+        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); 181];
+        let mut lowest = 181usize;
+        let push = |k: usize, u: &[f32], buckets: &mut Vec<Vec<u32>>, lowest: &mut usize| {
             for q in neighbours4(k % nx, k / nx, nx, ny) {
                 if u[q].is_nan() && wv[q].is_finite() {
                     let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
-                    // Reliability: small hue steps first, then high chroma.
-                    let score = (180.0 - step).max(0.0) * 1e3 + chroma[q] as f64;
-                    heap.push((score.to_bits(), Reverse(q as u32)));
+                    let b = (step.round() as usize).min(180);
+                    buckets[b].push(q as u32);
+                    *lowest = (*lowest).min(b);
                 }
             }
         };
@@ -237,11 +238,15 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
                     && neighbours4(k % nx, k / nx, nx, ny)
                         .any(|q| u[q].is_nan() && wv[q].is_finite())
                 {
-                    push(k, u, &mut heap);
+                    push(k, u, &mut buckets, &mut lowest);
                 }
             }
         }
-        while let Some((_, Reverse(k))) = heap.pop() {
+        while lowest <= 180 {
+            let Some(k) = buckets[lowest].pop() else {
+                lowest += 1;
+                continue;
+            };
             let k = k as usize;
             if !u[k].is_nan() {
                 continue;
@@ -256,7 +261,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             let w = wv[k] as f64;
             let mean = sum / cnt.max(1) as f64;
             u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
-            push(k, u, &mut heap);
+            push(k, u, &mut buckets, &mut lowest);
         }
     };
     let seeds_only = if interior.is_empty() {
