@@ -10,6 +10,9 @@
 //! caller. Heights µm, angles degrees.
 
 use crate::grid::Grid;
+use crate::reconstruct::regions::{
+    box_mask, box_pixels, clusters8, flood_from_outside, grown, neighbours4,
+};
 use crate::solver::{Cell, HeightSolver, Problem, SolveReport, SolverError};
 use rayon::prelude::*;
 
@@ -95,110 +98,25 @@ pub struct HeightParams<'a> {
 /// pixel (0: background) and each feature's pixels.
 fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>>) {
     let (nx, ny) = (theta.nx(), theta.ny());
-    let n = nx * ny;
     let mut bg: Vec<bool> = theta.data().par_iter().map(|t| *t <= flat).collect();
-    let mut label = vec![0u32; n];
-    let mut comps: Vec<Vec<usize>> = Vec::new();
-    let mut boxes = Vec::new();
-    for s0 in 0..n {
-        if bg[s0] || label[s0] != 0 {
-            continue;
-        }
-        let id = comps.len() as u32 + 1;
-        label[s0] = id;
-        let mut pix = vec![s0];
-        let mut i = 0;
-        let (mut x0, mut y0, mut x1, mut y1) = (nx, ny, 0, 0);
-        while i < pix.len() {
-            let k = pix[i];
-            i += 1;
-            let (x, y) = (k % nx, k / nx);
-            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                    if xx < 0 || yy < 0 || xx >= nx as i64 || yy >= ny as i64 {
-                        continue;
-                    }
-                    let q = yy as usize * nx + xx as usize;
-                    if !bg[q] && label[q] == 0 {
-                        label[q] = id;
-                        pix.push(q);
-                    }
-                }
-            }
-        }
-        comps.push(pix);
-        boxes.push((x0, y0, x1, y1));
+    let clusters = clusters8(&bg, nx, ny);
+    let mut label = vec![0u32; nx * ny];
+    for (i, c) in clusters.iter().enumerate() {
+        c.pixels.iter().for_each(|&k| label[k] = i as u32 + 1);
     }
+    let boxes: Vec<[usize; 4]> = clusters.iter().map(|c| grown(c.bbox, nx, ny)).collect();
+    let mut comps: Vec<Vec<usize>> = clusters.into_iter().map(|c| c.pixels).collect();
     // Flat pixels enclosed by a feature join it: inside the boxes, only flat pixels
     // connected through flat pixels to the flat ground outside every box (or to the
     // frame border) are background.
-    let grown: Vec<(usize, usize, usize, usize)> = boxes
-        .iter()
-        .map(|&(x0, y0, x1, y1)| {
-            (
-                x0.saturating_sub(1),
-                y0.saturating_sub(1),
-                (x1 + 1).min(nx - 1),
-                (y1 + 1).min(ny - 1),
-            )
-        })
-        .collect();
-    let mut in_box = vec![false; n];
-    for &(x0, y0, x1, y1) in &grown {
-        for y in y0..=y1 {
-            in_box[y * nx + x0..=y * nx + x1]
-                .iter_mut()
-                .for_each(|b| *b = true);
-        }
-    }
-    let nb = |k: usize| {
-        let (x, y) = (k % nx, k / nx);
-        [
-            (x > 0).then(|| k - 1),
-            (x + 1 < nx).then(|| k + 1),
-            (y > 0).then(|| k - nx),
-            (y + 1 < ny).then(|| k + nx),
-        ]
-        .into_iter()
-        .flatten()
-    };
-    let mut reached = vec![false; n];
-    let mut stack = Vec::new();
-    for &(x0, y0, x1, y1) in &grown {
-        let edge = (x0..=x1)
-            .flat_map(|x| [(x, y0), (x, y1)])
-            .chain((y0..=y1).flat_map(|y| [(x0, y), (x1, y)]));
-        for (x, y) in edge {
-            let k = y * nx + x;
-            if !bg[k] || reached[k] {
-                continue;
-            }
-            let on_frame = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
-            if on_frame || nb(k).any(|q| !in_box[q] && bg[q]) {
-                reached[k] = true;
-                stack.push(k);
-            }
-        }
-    }
-    while let Some(k) = stack.pop() {
-        for q in nb(k) {
-            if in_box[q] && bg[q] && !reached[q] {
-                reached[q] = true;
-                stack.push(q);
-            }
-        }
-    }
-    for (i, &(x0, y0, x1, y1)) in grown.iter().enumerate() {
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let k = y * nx + x;
-                if bg[k] && !reached[k] && label[k] == 0 {
-                    bg[k] = false;
-                    label[k] = i as u32 + 1;
-                    comps[i].push(k);
-                }
+    let in_box = box_mask(&boxes, nx, ny);
+    let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny);
+    for (i, &b) in boxes.iter().enumerate() {
+        for k in box_pixels(b, nx) {
+            if bg[k] && !reached[k] && label[k] == 0 {
+                bg[k] = false;
+                label[k] = i as u32 + 1;
+                comps[i].push(k);
             }
         }
     }
@@ -395,19 +313,10 @@ fn fill_invalid(slope: &mut [f64], valid: &[bool], cells: &[Cell], w: usize, h: 
         let mut next = Vec::new();
         let mut newly = Vec::new();
         for &c in &pending {
-            let (x, y) = (c % w, c / w);
             let (mut s, mut n) = (0.0, 0);
-            for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
-                let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                if xx >= 0
-                    && yy >= 0
-                    && xx < w as i64
-                    && yy < h as i64
-                    && known[yy as usize * w + xx as usize]
-                {
-                    s += slope[yy as usize * w + xx as usize];
-                    n += 1;
-                }
+            for q in neighbours4(c, w, h).filter(|&q| known[q]) {
+                s += slope[q];
+                n += 1;
             }
             if n > 0 {
                 newly.push((c, s / n as f64));
@@ -427,19 +336,10 @@ fn fill_invalid(slope: &mut [f64], valid: &[bool], cells: &[Cell], w: usize, h: 
     for _ in 0..200 {
         let mut change: f64 = 0.0;
         for &c in &holes {
-            let (x, y) = (c % w, c / w);
             let (mut s, mut n) = (0.0, 0);
-            for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
-                let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                if xx >= 0
-                    && yy >= 0
-                    && xx < w as i64
-                    && yy < h as i64
-                    && cells[yy as usize * w + xx as usize] != Cell::Outside
-                {
-                    s += slope[yy as usize * w + xx as usize];
-                    n += 1;
-                }
+            for q in neighbours4(c, w, h).filter(|&q| cells[q] != Cell::Outside) {
+                s += slope[q];
+                n += 1;
             }
             if n > 0 {
                 let v = s / n as f64;

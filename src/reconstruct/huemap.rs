@@ -14,6 +14,9 @@
 use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
+use crate::reconstruct::regions::{
+    box_mask, box_pixels, clusters8, flood_from_outside, grown, neighbours4,
+};
 use rayon::prelude::*;
 
 /// Why a pixel has no angle.
@@ -121,54 +124,25 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     // where the hue *starts* (an apex, a droplet's flat top): around those the hue
     // descent rises on every side (w just above 0), whereas where u merely crosses a
     // multiple of 360° w is just below 360 on one side.
-    let boxes = feature_boxes(&zero_mask, nx, ny);
-    let mut in_box = vec![false; n];
-    for &(x0, y0, x1, y1) in &boxes {
-        for y in y0..=y1 {
-            in_box[y * nx + x0..=y * nx + x1]
-                .iter_mut()
-                .for_each(|b| *b = true);
-        }
-    }
+    let boxes: Vec<[usize; 4]> = clusters8(&zero_mask, nx, ny)
+        .into_iter()
+        .map(|c| grown(c.bbox, nx, ny))
+        .collect();
+    let in_box = box_mask(&boxes, nx, ny);
+    // Inside the boxes, background is what connects through dead-zone pixels to the
+    // background outside every box (or to the frame border).
+    let reached = flood_from_outside(&zero_mask, &in_box, &boxes, nx, ny);
     u.par_iter_mut().enumerate().for_each(|(k, uk)| {
-        if zero_mask[k] && !in_box[k] {
+        if zero_mask[k] && (!in_box[k] || reached[k]) {
             *uk = start_value(wv[k]);
         }
     });
-    // Inside the boxes, background is what connects through dead-zone pixels to the
-    // background outside every box (or to the frame border).
-    let mut seen = vec![false; n];
-    let mut stack: Vec<usize> = Vec::new();
-    for &(x0, y0, x1, y1) in &boxes {
-        let edge = (x0..=x1)
-            .flat_map(|x| [(x, y0), (x, y1)])
-            .chain((y0..=y1).flat_map(|y| [(x0, y), (x1, y)]));
-        for (x, y) in edge {
-            let k = y * nx + x;
-            if !zero_mask[k] || seen[k] {
-                continue;
-            }
-            let on_frame = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
-            if on_frame || neighbours4(x, y, nx, ny).any(|q| !in_box[q] && zero_mask[q]) {
-                seen[k] = true;
-                stack.push(k);
-            }
-        }
-    }
-    while let Some(k) = stack.pop() {
-        u[k] = start_value(wv[k]);
-        for q in neighbours4(k % nx, k / nx, nx, ny) {
-            if in_box[q] && !seen[q] && zero_mask[q] {
-                seen[q] = true;
-                stack.push(q);
-            }
-        }
-    }
+    let mut seen = reached;
     // Interior dead-zone patches where the hue *starts* (candidates; used only if the
     // growth from the background alone goes wrong, see below).
     let mut interior: Vec<Vec<usize>> = Vec::new();
-    for &(x0, y0, x1, y1) in &boxes {
-        for s0 in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| y * nx + x)) {
+    for &b in &boxes {
+        for s0 in box_pixels(b, nx) {
             if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
                 continue;
             }
@@ -178,7 +152,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             while i < members.len() {
                 let k = members[i];
                 i += 1;
-                for q in neighbours4(k % nx, k / nx, nx, ny) {
+                for q in neighbours4(k, nx, ny) {
                     if !seen[q] && zero_mask[q] {
                         seen[q] = true;
                         members.push(q);
@@ -187,7 +161,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             }
             let (mut above, mut below) = (0usize, 0usize);
             for &k in &members {
-                for q in neighbours4(k % nx, k / nx, nx, ny) {
+                for q in neighbours4(k, nx, ny) {
                     if !zero_mask[q] && wv[q].is_finite() {
                         if wv[q] < 180.0 {
                             above += 1
@@ -222,7 +196,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); 181];
         let mut lowest = 181usize;
         let push = |k: usize, u: &[f32], buckets: &mut Vec<Vec<u32>>, lowest: &mut usize| {
-            for q in neighbours4(k % nx, k / nx, nx, ny) {
+            for q in neighbours4(k, nx, ny) {
                 if u[q].is_nan() && wv[q].is_finite() {
                     let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
                     let b = (step.round() as usize).min(180);
@@ -232,11 +206,10 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             }
         };
         // Only pixels in a box can border a pixel still to unwrap.
-        for &(x0, y0, x1, y1) in &boxes {
-            for k in (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| y * nx + x)) {
+        for &b in &boxes {
+            for k in box_pixels(b, nx) {
                 if !u[k].is_nan()
-                    && neighbours4(k % nx, k / nx, nx, ny)
-                        .any(|q| u[q].is_nan() && wv[q].is_finite())
+                    && neighbours4(k, nx, ny).any(|q| u[q].is_nan() && wv[q].is_finite())
                 {
                     push(k, u, &mut buckets, &mut lowest);
                 }
@@ -252,7 +225,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
                 continue;
             }
             let (mut sum, mut cnt) = (0.0f64, 0);
-            for q in neighbours4(k % nx, k / nx, nx, ny) {
+            for q in neighbours4(k, nx, ny) {
                 if u[q].is_finite() {
                     sum += u[q] as f64;
                     cnt += 1;
@@ -327,57 +300,4 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
         invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),
     }
-}
-
-/// Bounding boxes (inclusive, grown by one pixel) of the 8-connected clusters of
-/// pixels outside the dead zone.
-fn feature_boxes(zero: &[bool], nx: usize, ny: usize) -> Vec<(usize, usize, usize, usize)> {
-    let mut seen = vec![false; nx * ny];
-    let mut boxes = Vec::new();
-    for s0 in 0..nx * ny {
-        if zero[s0] || seen[s0] {
-            continue;
-        }
-        seen[s0] = true;
-        let mut stack = vec![s0];
-        let (mut x0, mut y0, mut x1, mut y1) = (nx, ny, 0, 0);
-        while let Some(k) = stack.pop() {
-            let (x, y) = (k % nx, k / nx);
-            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                    if xx < 0 || yy < 0 || xx >= nx as i64 || yy >= ny as i64 {
-                        continue;
-                    }
-                    let q = yy as usize * nx + xx as usize;
-                    if !zero[q] && !seen[q] {
-                        seen[q] = true;
-                        stack.push(q);
-                    }
-                }
-            }
-        }
-        boxes.push((
-            x0.saturating_sub(1),
-            y0.saturating_sub(1),
-            (x1 + 1).min(nx - 1),
-            (y1 + 1).min(ny - 1),
-        ));
-    }
-    boxes
-}
-
-/// The in-frame 4-neighbours of `(x, y)`.
-#[inline]
-fn neighbours4(x: usize, y: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize> {
-    let k = y * nx + x;
-    [
-        (x > 0).then(|| k - 1),
-        (x + 1 < nx).then(|| k + 1),
-        (y > 0).then(|| k - nx),
-        (y + 1 < ny).then(|| k + nx),
-    ]
-    .into_iter()
-    .flatten()
 }

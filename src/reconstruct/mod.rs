@@ -13,3 +13,4 @@ pub mod huemap;
 pub mod input;
 pub mod job;
 pub mod output;
+pub mod regions;

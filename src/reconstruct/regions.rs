@@ -1,0 +1,162 @@
+//! Region tools shared by the hue unwrapping and the height stage, which both work on
+//! the few pixels that are not flat background and leave the rest of the frame alone.
+//!
+//! * [`clusters8`] – 8-connected clusters of the pixels a mask does not exclude, with
+//!   their bounding boxes.
+//! * [`flood_from_outside`] – inside the union of boxes, the mask pixels connected
+//!   through mask pixels to the mask outside every box (or to the frame border): the
+//!   part of the background that reaches into the boxes.
+
+/// The in-frame 4-neighbours of pixel `k`.
+#[inline]
+pub fn neighbours4(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (k % nx, k / nx);
+    [
+        (x > 0).then(|| k - 1),
+        (x + 1 < nx).then(|| k + 1),
+        (y > 0).then(|| k - nx),
+        (y + 1 < ny).then(|| k + nx),
+    ]
+    .into_iter()
+    .flatten()
+}
+
+/// One 8-connected cluster.
+#[derive(Debug, Clone)]
+pub struct Cluster {
+    /// Its pixels (frame indices).
+    pub pixels: Vec<usize>,
+    /// Bounding box `[x0, y0, x1, y1]`, inclusive.
+    pub bbox: [usize; 4],
+}
+
+/// 8-connected clusters of the pixels with `excluded[k] == false`.
+pub fn clusters8(excluded: &[bool], nx: usize, ny: usize) -> Vec<Cluster> {
+    let mut seen = vec![false; nx * ny];
+    let mut out = Vec::new();
+    for s0 in 0..nx * ny {
+        if excluded[s0] || seen[s0] {
+            continue;
+        }
+        seen[s0] = true;
+        let mut pixels = vec![s0];
+        let mut i = 0;
+        let (mut x0, mut y0, mut x1, mut y1) = (nx, ny, 0, 0);
+        while i < pixels.len() {
+            let k = pixels[i];
+            i += 1;
+            let (x, y) = (k % nx, k / nx);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            for yy in y.saturating_sub(1)..=(y + 1).min(ny - 1) {
+                for xx in x.saturating_sub(1)..=(x + 1).min(nx - 1) {
+                    let q = yy * nx + xx;
+                    if !excluded[q] && !seen[q] {
+                        seen[q] = true;
+                        pixels.push(q);
+                    }
+                }
+            }
+        }
+        out.push(Cluster {
+            pixels,
+            bbox: [x0, y0, x1, y1],
+        });
+    }
+    out
+}
+
+/// A box grown by one pixel, clamped to the frame.
+pub fn grown(b: [usize; 4], nx: usize, ny: usize) -> [usize; 4] {
+    [
+        b[0].saturating_sub(1),
+        b[1].saturating_sub(1),
+        (b[2] + 1).min(nx - 1),
+        (b[3] + 1).min(ny - 1),
+    ]
+}
+
+/// Frame indices of a box, row by row.
+pub fn box_pixels(b: [usize; 4], nx: usize) -> impl Iterator<Item = usize> {
+    (b[1]..=b[3]).flat_map(move |y| (b[0]..=b[2]).map(move |x| y * nx + x))
+}
+
+/// The union of the boxes as a mask.
+pub fn box_mask(boxes: &[[usize; 4]], nx: usize, ny: usize) -> Vec<bool> {
+    let mut m = vec![false; nx * ny];
+    for b in boxes {
+        for y in b[1]..=b[3] {
+            m[y * nx + b[0]..=y * nx + b[2]]
+                .iter_mut()
+                .for_each(|v| *v = true);
+        }
+    }
+    m
+}
+
+/// Inside the boxes, the `mask` pixels connected through `mask` pixels to a `mask`
+/// pixel outside every box or to the frame border.
+pub fn flood_from_outside(
+    mask: &[bool],
+    in_box: &[bool],
+    boxes: &[[usize; 4]],
+    nx: usize,
+    ny: usize,
+) -> Vec<bool> {
+    let mut reached = vec![false; nx * ny];
+    let mut stack = Vec::new();
+    for b in boxes {
+        let edge = (b[0]..=b[2])
+            .flat_map(|x| [(x, b[1]), (x, b[3])])
+            .chain((b[1]..=b[3]).flat_map(|y| [(b[0], y), (b[2], y)]));
+        for (x, y) in edge {
+            let k = y * nx + x;
+            if !mask[k] || reached[k] {
+                continue;
+            }
+            let on_frame = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
+            if on_frame || neighbours4(k, nx, ny).any(|q| !in_box[q] && mask[q]) {
+                reached[k] = true;
+                stack.push(k);
+            }
+        }
+    }
+    while let Some(k) = stack.pop() {
+        for q in neighbours4(k, nx, ny) {
+            if in_box[q] && mask[q] && !reached[q] {
+                reached[q] = true;
+                stack.push(q);
+            }
+        }
+    }
+    reached
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ring_encloses_its_centre() {
+        // A 7×7 frame, a ring of non-background pixels around (3, 3).
+        let (nx, ny) = (7, 7);
+        let bg: Vec<bool> = (0..nx * ny)
+            .map(|k| {
+                let (x, y) = (k % nx, k / nx);
+                !((2..=4).contains(&x) && (2..=4).contains(&y) && !(x == 3 && y == 3))
+            })
+            .collect();
+        let not_feature: Vec<bool> = bg.clone();
+        let c = clusters8(&not_feature, nx, ny);
+        assert_eq!(c.len(), 1);
+        assert_eq!(c[0].bbox, [2, 2, 4, 4]);
+        let boxes = vec![grown(c[0].bbox, nx, ny)];
+        let in_box = box_mask(&boxes, nx, ny);
+        let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny);
+        assert!(!reached[3 * nx + 3], "the centre is enclosed");
+        assert!(
+            reached[nx + 1] && reached[5 * nx + 5],
+            "the box's rim reaches the outside"
+        );
+        assert_eq!(box_pixels(boxes[0], nx).count(), 25);
+    }
+}
