@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 ///
 /// Fault rates are probabilities per reply (disconnect: per request).
 #[derive(Parser, Debug)]
-#[command(version, about, long_about)]
+#[command(version, about, long_about, verbatim_doc_comment)]
 struct Args {
     /// Path of the symbolic link to publish the port at (stable across simulated
     /// reconnects).

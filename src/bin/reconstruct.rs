@@ -19,15 +19,20 @@ use std::process::ExitCode;
 /// --polarity dent or --dent X,Y says otherwise.
 ///
 /// Writes into DIR: height.tiff (float32 µm, NaN invalid), inclination.tiff (float32
-/// α degrees), height.png and inclination.png (colour maps with a scale bar),
-/// surface.ply (mesh, µm) and summary.json (features: peak, volume, footprint, max
-/// inclination, edge contact angle; timings).
+/// α degrees), height.gsf (Gwyddion) and height.x3p (OpenGPS, ISO 25178-72) in metres,
+/// height.png and inclination.png (colour maps with a scale bar), profile.csv/.svg
+/// (a side profile), surface.ply (mesh, µm) and summary.json (ISO 25178-2 Sa…Sku of
+/// the field and per feature; per feature: peak, volume, footprint, max inclination,
+/// edge contact angle; timings). Several images or a folder: one folder each and
+/// DIR/summary.csv.
 ///
 /// Examples:
 ///   reconstruct --calib calib-data/calibration/fit.json calib-data/samples/convex-37um.png -o out/convex
+///   reconstruct --calib fit.json --dent 655,427 part.png -o out/part
+///   reconstruct --calib fit.json images/ -o out/batch
 ///   reconstruct --angle-field theta.tiff --angle-unit deg --pixel-size 9.41um -o out/field
 #[derive(Parser, Debug)]
-#[command(version, about, long_about)]
+#[command(version, about, long_about, verbatim_doc_comment)]
 struct Args {
     /// RGB image(s) (8/16-bit PNG or TIFF) or folders of them. With more than one image
     /// (or a folder) the batch mode writes OUT/<nnnnn-name>/ per image and

@@ -15,7 +15,7 @@ use std::process::ExitCode;
 ///
 /// Example: simulate --scene calib-data/scenes/paper-trig-1deg.json -o out/trig
 #[derive(Parser, Debug)]
-#[command(version, about, long_about)]
+#[command(version, about, long_about, verbatim_doc_comment)]
 struct Args {
     /// Scene file (JSON): frame size, pixel size, features.
     #[arg(long, value_name = "FILE")]
