@@ -461,3 +461,38 @@ fn features_with_overlapping_boxes_unwrap_and_solve_independently() {
     let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
     assert!(h.data().iter().all(|v| v.is_finite()));
 }
+
+/// `reconstruct --solver dnn:N` runs the paper's network through the same pipeline.
+#[cfg(feature = "dnn")]
+#[test]
+fn the_dnn_solver_plugs_into_reconstruct() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene_file(
+        dir.path(),
+        "small.json",
+        r#"{"width_px":32,"height_px":32,"pixel_um":75,"features":[{"type":"trig","alpha0_deg":1.0,"r0_mm":2.0}]}"#,
+    );
+    let sim = dir.path().join("s");
+    simulate(&scene, &sim, &["--noiseless"]);
+    let out = dir.path().join("r");
+    let o = reconstruct(&[
+        "--angle-field",
+        sim.join("theta_deg.tiff").to_str().unwrap(),
+        "--solver",
+        "dnn:1500",
+        "-o",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(s["solver"], "dnn");
+    assert_eq!(s["features"][0]["solve"]["iterations"], 1500);
+    let (e, nan) = error(&sim.join("height_um.tiff"), &out.join("height.tiff"));
+    eprintln!(
+        "dnn through reconstruct, 32², 1500 iterations: max error {:.2}%",
+        e * 100.0
+    );
+    assert_eq!(nan, 0);
+    assert!(e < 0.25, "{e}");
+}

@@ -31,7 +31,13 @@ use std::time::Duration;
 ///   gonio-calibrate --port /dev/ttyUSB0 --camera-cmd 'gphoto2 --capture-image-and-download --filename {path}' -o calib
 ///   gonio-calibrate fit --sweep calib/sweep.csv -o calib/fit.json
 #[derive(Parser, Debug)]
-#[command(version, about, long_about, verbatim_doc_comment, args_conflicts_with_subcommands = true)]
+#[command(
+    version,
+    about,
+    long_about,
+    verbatim_doc_comment,
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Cmd>,

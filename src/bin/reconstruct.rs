@@ -66,7 +66,8 @@ struct Args {
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: PathBuf,
     /// Height solver: auto (fmm2 for images, fmm2dc1 for exact angle fields: the
-    /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fmm3, msfm1-3, fsm1.
+    /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fmm3, msfm1-3, fsm1;
+    /// with the `dnn` feature: dnn (20 000 Adam iterations) or dnn:N (N iterations).
     #[arg(long, default_value = oneshot_brdf::solver::DEFAULT_SOLVER)]
     solver: String,
     /// Polarity of every feature.

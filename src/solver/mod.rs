@@ -13,6 +13,8 @@
 //! The viscosity solution is the *bump*; polarity is applied by the caller.
 
 pub mod cases;
+#[cfg(feature = "dnn")]
+pub mod dnn;
 pub mod fmm;
 pub mod fsm;
 pub mod heap;
@@ -113,6 +115,9 @@ pub enum SolverError {
     /// Spacing not positive.
     #[error("grid spacing must be positive, got {0} µm")]
     Spacing(f64),
+    /// The numerical backend (the DNN's framework) failed.
+    #[error("solver backend: {0}")]
+    Backend(String),
 }
 
 impl Problem<'_> {
@@ -167,6 +172,19 @@ pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
         "msfm2" => fm(2, Stencil::Eight),
         "msfm3" => fm(3, Stencil::Eight),
         "fsm1" => Some(Box::new(fsm::FastSweeping::default())),
+        #[cfg(feature = "dnn")]
+        n if n == "dnn" || n.starts_with("dnn:") => {
+            // `dnn` trains 20 000 iterations (the paper's count); `dnn:N` trains N.
+            let iterations = match n.strip_prefix("dnn:") {
+                Some(v) => v.parse().ok().filter(|v| *v > 0)?,
+                None => 20_000,
+            };
+            Some(Box::new(dnn::Dnn {
+                iterations,
+                progress: Some(|it, loss| log::info!("dnn iteration {it}: loss {loss:.3e}")),
+                ..Default::default()
+            }))
+        }
         n if n.starts_with("fmm2dc") => {
             let c: usize = n
                 .trim_start_matches("fmm2dc")
