@@ -6,9 +6,9 @@
 
 #[cfg(feature = "dnn")]
 fn main() {
+    use oneshot_brdf::solver::HeightSolver;
     use oneshot_brdf::solver::cases::paper_trig;
     use oneshot_brdf::solver::dnn::Dnn;
-    use oneshot_brdf::solver::{HeightSolver, Problem};
     use std::sync::{Arc, Mutex};
     let a: Vec<String> = std::env::args()
         .skip(1)
@@ -31,13 +31,7 @@ fn main() {
     println!("learning rate {lr}, reference weight {bc}");
     for a0 in alphas {
         let c = paper_trig(n, a0);
-        let p = Problem {
-            nx: n,
-            ny: n,
-            spacing_um: c.spacing_um,
-            slope: &c.slope,
-            cells: &c.cells,
-        };
+        let p = c.problem();
         let store = Arc::new(Mutex::new(Vec::new()));
         let d = Dnn {
             iterations: iters,

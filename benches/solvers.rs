@@ -50,13 +50,7 @@ fn main() {
                     continue;
                 }
                 let s = by_name(name).unwrap();
-                let p = Problem {
-                    nx: n,
-                    ny: n,
-                    spacing_um: c.spacing_um,
-                    slope: &c.slope,
-                    cells: &c.cells,
-                };
+                let p = c.problem();
                 let reps = if n <= 512 { 5 } else { 1 };
                 let (t, sol) = time_best(reps, || s.solve(&p).unwrap());
                 let (mx, rms) = c.errors(&sol.height_um);

@@ -1,5 +1,5 @@
 //! Repeats one solve for profiling: `cargo run --release --example fmm_profile -- fmm2 256 200`.
-use oneshot_brdf::solver::{Problem, by_name, cases::paper_trig};
+use oneshot_brdf::solver::{by_name, cases::paper_trig};
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let name = a.get(1).map_or("fmm2", |s| s.as_str());
@@ -7,13 +7,7 @@ fn main() {
     let reps: usize = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(100);
     let c = paper_trig(n, 1.0);
     let s = by_name(name).unwrap();
-    let p = Problem {
-        nx: n,
-        ny: n,
-        spacing_um: c.spacing_um,
-        slope: &c.slope,
-        cells: &c.cells,
-    };
+    let p = c.problem();
     let t = std::time::Instant::now();
     let mut acc = 0.0;
     for _ in 0..reps {

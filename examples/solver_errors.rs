@@ -1,5 +1,5 @@
 //! Quick look at solver errors on the paper's surface: `cargo run --release --example solver_errors`.
-use oneshot_brdf::solver::{Problem, by_name, cases::paper_trig};
+use oneshot_brdf::solver::{by_name, cases::paper_trig};
 fn main() {
     let sizes: Vec<usize> = std::env::args()
         .skip(1)
@@ -14,13 +14,7 @@ fn main() {
         let c = paper_trig(n, 1.0);
         for name in ["fmm1", "fmm2", "fmm3", "fmm2dc1"] {
             let s = by_name(name).unwrap();
-            let p = Problem {
-                nx: n,
-                ny: n,
-                spacing_um: c.spacing_um,
-                slope: &c.slope,
-                cells: &c.cells,
-            };
+            let p = c.problem();
             let sol = s.solve(&p).unwrap();
             let (mx, rms) = c.errors(&sol.height_um);
             println!(

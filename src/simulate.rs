@@ -6,7 +6,6 @@
 //! `height_um.tiff` (exact height, float32, micrometres) and `truth.json` (the scene,
 //! the system definition, the camera, seed and the dead zone, for provenance).
 
-use crate::camera::CameraConfig;
 use crate::grid::Grid;
 use crate::imageio::{ImageFormat, ImageIoError, write_f32_tiff, write_rgb};
 use crate::render::Renderer;
@@ -160,9 +159,4 @@ impl SimulateConfig {
         report.files.push(truth_path);
         Ok(report)
     }
-}
-
-/// The default camera, for callers that want to show it.
-pub fn default_camera() -> CameraConfig {
-    CameraConfig::default()
 }

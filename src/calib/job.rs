@@ -3,7 +3,6 @@
 //! `fit.json`, `residuals.csv` and `fit.svg` next to its output.
 
 use crate::calib::fit::{FitContext, FitError, FitOutcome, fit_sweep};
-use crate::calib::fitfile::FitFile;
 use crate::calib::framehue::{HueRoi, frame_hue};
 use crate::calib::plot::plot_fit;
 use crate::calib::source::{
@@ -407,9 +406,4 @@ impl SweepJob {
             link: sim.as_ref().map(|s| s.handle().stats()),
         })
     }
-}
-
-/// Convenience for reading a fit (re-exported for `reconstruct`).
-pub fn load_fit(path: &Path) -> Result<FitFile, crate::calib::fitfile::FitFileError> {
-    FitFile::load(path)
 }

@@ -2,6 +2,17 @@
 //! speed and acceleration limit (triangular when the move is too short to reach full
 //! speed), and a constant-deceleration stop. Positions in µsteps, times in seconds.
 
+/// Peak speed and total time (s) of a rest-to-rest move over `distance` µsteps under
+/// `v_max` and `a_max`: trapezoidal, or triangular when too short to reach `v_max`.
+pub fn trapezoid_peak_and_time(distance: f64, v_max: f64, a_max: f64) -> (f64, f64) {
+    let d = distance.abs();
+    if d * a_max >= v_max * v_max {
+        (v_max, d / v_max + v_max / a_max)
+    } else {
+        ((d * a_max).sqrt(), 2.0 * (d / a_max).sqrt())
+    }
+}
+
 /// One motion segment, starting at rest (moves) or at speed (stops).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Profile {
@@ -36,14 +47,7 @@ impl Profile {
                 to,
                 v_max,
                 a_max,
-            } => {
-                let d = (to - from).abs();
-                if d * a_max >= v_max * v_max {
-                    d / v_max + v_max / a_max
-                } else {
-                    2.0 * (d / a_max).sqrt()
-                }
-            }
+            } => trapezoid_peak_and_time(to - from, v_max, a_max).1,
             Profile::Decel { v0, a_max, .. } => v0.abs() / a_max,
         }
     }
@@ -60,12 +64,7 @@ impl Profile {
             } => {
                 let d = (to - from).abs();
                 let s = (to - from).signum();
-                let total = self.duration_s();
-                let v_peak = if d * a_max >= v_max * v_max {
-                    v_max
-                } else {
-                    (d * a_max).sqrt()
-                };
+                let (v_peak, total) = trapezoid_peak_and_time(d, v_max, a_max);
                 let t_acc = v_peak / a_max;
                 let (x, v) = if t < t_acc {
                     (0.5 * a_max * t * t, a_max * t)

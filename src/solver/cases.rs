@@ -2,7 +2,7 @@
 //! (Eq. 8–10) sampled on an n×n grid over ±1.2 mm with R0 = 2 mm, as in the paper's
 //! analytic verification.
 
-use super::Cell;
+use super::{Cell, Problem};
 
 /// A sampled analytic case.
 #[derive(Debug, Clone)]
@@ -57,6 +57,17 @@ pub fn paper_trig(n: usize, alpha0_deg: f64) -> Case {
 }
 
 impl Case {
+    /// The eikonal problem of this case.
+    pub fn problem(&self) -> Problem<'_> {
+        Problem {
+            nx: self.n,
+            ny: self.n,
+            spacing_um: self.spacing_um,
+            slope: &self.slope,
+            cells: &self.cells,
+        }
+    }
+
     /// Max and RMS |h − exact| over the grid, as fractions of the peak.
     pub fn errors(&self, h: &[f64]) -> (f64, f64) {
         let mut max: f64 = 0.0;

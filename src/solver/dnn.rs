@@ -286,13 +286,7 @@ mod tests {
     #[test]
     fn learns_the_paper_surface_on_a_small_grid_and_is_reproducible() {
         let c = paper_trig(24, 1.0);
-        let p = Problem {
-            nx: 24,
-            ny: 24,
-            spacing_um: c.spacing_um,
-            slope: &c.slope,
-            cells: &c.cells,
-        };
+        let p = c.problem();
         let d = Dnn {
             width: 32,
             depth: 3,

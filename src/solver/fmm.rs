@@ -432,25 +432,13 @@ mod tests {
     fn second_order_beats_first_and_defect_correction_beats_second() {
         let c = paper_trig(96, 1.0);
         let err = |name: &str| {
-            let p = Problem {
-                nx: 96,
-                ny: 96,
-                spacing_um: c.spacing_um,
-                slope: &c.slope,
-                cells: &c.cells,
-            };
+            let p = c.problem();
             c.errors(&by_name(name).unwrap().solve(&p).unwrap().height_um)
                 .0
         };
         let (e1, e2, edc) = (err("fmm1"), err("fmm2"), err("fmm2dc1"));
         assert!(e2 < e1 / 5.0 && edc < e2, "{e1} {e2} {edc}");
-        let p = Problem {
-            nx: 96,
-            ny: 96,
-            spacing_um: c.spacing_um,
-            slope: &c.slope,
-            cells: &c.cells,
-        };
+        let p = c.problem();
         let fsm = FastSweeping::default().solve(&p).unwrap();
         assert_eq!(
             fsm.report.termination,

@@ -586,16 +586,11 @@ impl<T: Transport> Stage<T> {
     }
 
     fn move_budget(&self, st: &AxisState, distance: i64) -> Duration {
-        let (v, a, d) = (
+        let (_, t) = crate::sim::motion::trapezoid_peak_and_time(
+            distance as f64,
             st.speed as f64,
             st.accel as f64,
-            distance.unsigned_abs() as f64,
         );
-        let t = if d * a >= v * v {
-            d / v + v / a
-        } else {
-            2.0 * (d / a).sqrt()
-        };
         Duration::from_secs_f64(t * self.cfg.move_timeout_factor) + self.cfg.move_timeout_min
     }
 
