@@ -463,7 +463,6 @@ fn features_with_overlapping_boxes_unwrap_and_solve_independently() {
 }
 
 /// `reconstruct --solver dnn:N` runs the paper's network through the same pipeline.
-#[cfg(feature = "dnn")]
 #[test]
 fn the_dnn_solver_plugs_into_reconstruct() {
     let dir = tempfile::tempdir().unwrap();

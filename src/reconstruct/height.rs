@@ -111,13 +111,44 @@ fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>
     // frame border) are background.
     let in_box = box_mask(&boxes, nx, ny);
     let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny);
+    // Each enclosed flat patch (4-connected) joins the cluster that encloses it: one
+    // that touches it and whose box holds all of it (the boundary of a 4-connected
+    // patch is 8-connected, so one cluster surrounds it), not merely the first box
+    // that overlaps it, whose solve could not reach it.
+    let inside = |b: [usize; 4], k: usize| {
+        let (x, y) = (k % nx, k / nx);
+        x >= b[0] && x <= b[2] && y >= b[1] && y <= b[3]
+    };
     for (i, &b) in boxes.iter().enumerate() {
-        for k in box_pixels(b, nx) {
-            if bg[k] && !reached[k] && label[k] == 0 {
-                bg[k] = false;
-                label[k] = i as u32 + 1;
-                comps[i].push(k);
+        for k0 in box_pixels(b, nx) {
+            if !(bg[k0] && !reached[k0] && label[k0] == 0) {
+                continue;
             }
+            let mut patch = vec![k0];
+            let mut touching = Vec::new();
+            bg[k0] = false;
+            let mut head = 0;
+            while head < patch.len() {
+                let k = patch[head];
+                head += 1;
+                for q in neighbours4(k, nx, ny) {
+                    if bg[q] && !reached[q] && label[q] == 0 {
+                        bg[q] = false;
+                        patch.push(q);
+                    } else if label[q] != 0 && !touching.contains(&label[q]) {
+                        touching.push(label[q]);
+                    }
+                }
+            }
+            let owner = touching
+                .iter()
+                .map(|l| *l as usize - 1)
+                .find(|&o| patch.iter().all(|&k| inside(boxes[o], k)))
+                .unwrap_or(i);
+            for &k in &patch {
+                label[k] = owner as u32 + 1;
+            }
+            comps[owner].extend(patch);
         }
     }
     // A frame with no flat pixel on its border has no level reference at all.

@@ -1,6 +1,10 @@
 //! Analytic test surfaces for the solvers: the paper's trigonometric convex surface
 //! (Eq. 8–10) sampled on an n×n grid over ±1.2 mm with R0 = 2 mm, as in the paper's
-//! analytic verification.
+//! analytic verification — and stress cases with exact solutions: a cone (kinks at the
+//! apex and the rim), a square pyramid (ridges along the diagonals, where characteristics
+//! collide at 45° to the grid) and θ noise patterns (uniform, checkerboard).
+//!
+//! Units: spacing and heights µm, slopes tan α, noise in degrees of θ.
 
 use super::{Cell, Problem};
 
@@ -19,6 +23,29 @@ pub struct Case {
     pub exact_um: Vec<f64>,
     /// Peak height α0·R0/π, µm.
     pub peak_um: f64,
+    /// Largest distance from an unknown cell to the reference, µm: a height error per
+    /// unit of slope error bound (the solution is Lipschitz in the slope with this
+    /// constant).
+    pub reach_um: f64,
+}
+
+/// SplitMix64's finaliser (Steele et al. 2014): a fixed, well-mixed hash of a cell index,
+/// so noise and masks are reproducible without a random stream.
+fn mix(k: u64) -> u64 {
+    let mut z = k.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// How θ noise is laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoisePattern {
+    /// Uniform in ±σ√3 (standard deviation σ), from a fixed hash of the cell index.
+    Uniform,
+    /// +σ and −σ alternating like a checkerboard: the pattern central differences
+    /// cannot see and that provokes odd–even decoupling.
+    Checkerboard,
 }
 
 /// Eq. (8) with α0 (degrees) and R0 = 2 mm on n×n samples over ±1.2 mm.
@@ -53,7 +80,57 @@ pub fn paper_trig(n: usize, alpha0_deg: f64) -> Case {
         cells,
         exact_um: exact,
         peak_um: a0 * r0 / std::f64::consts::PI,
+        reach_um: r0 / 2.0,
     }
+}
+
+/// A case on n×n cells over ±1.2 mm with a constant slope where `dist_um(x, y)` (the
+/// distance to the feature's edge, µm) is positive, and the exact height `s · dist`.
+fn constant_slope(n: usize, slope: f64, dist_um: impl Fn(f64, f64) -> Option<f64>) -> Case {
+    let half = 1200.0;
+    let spacing = 2.0 * half / (n as f64 - 1.0);
+    let (mut s, mut cells, mut exact) = (Vec::new(), Vec::new(), Vec::new());
+    let mut reach: f64 = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            let (x, y) = (-half + i as f64 * spacing, -half + j as f64 * spacing);
+            match dist_um(x, y) {
+                Some(d) if d > 0.0 => {
+                    s.push(slope);
+                    cells.push(Cell::Unknown);
+                    exact.push(slope * d);
+                    reach = reach.max(d);
+                }
+                _ => {
+                    s.push(0.0);
+                    cells.push(Cell::Reference);
+                    exact.push(0.0);
+                }
+            }
+        }
+    }
+    Case {
+        n,
+        spacing_um: spacing,
+        slope: s,
+        cells,
+        exact_um: exact,
+        peak_um: slope * reach,
+        reach_um: reach + spacing,
+    }
+}
+
+/// A cone of radius 1 mm and constant slope `tan α`: h = s·(R − ρ), a kink at the apex
+/// (a shock) and at the rim; the rim's reference cells lie up to one cell outside R, an
+/// O(spacing·s) error of the problem itself.
+pub fn cone(n: usize, slope: f64) -> Case {
+    constant_slope(n, slope, |x, y| Some(1000.0 - x.hypot(y)))
+}
+
+/// A square pyramid of half-side 1 mm and constant slope: h = s·(a − max(|x|, |y|)),
+/// ridges along both diagonals.
+pub fn pyramid(n: usize, slope: f64) -> Case {
+    constant_slope(n, slope, |x, y| Some(1000.0 - x.abs().max(y.abs())))
 }
 
 impl Case {
@@ -66,6 +143,83 @@ impl Case {
             slope: &self.slope,
             cells: &self.cells,
         }
+    }
+
+    /// The slopes with θ noise of `sigma_deg` on the unknown cells (θ = 2α, clamped at
+    /// 0); the reference stays exact. Returns the noisy slopes and the largest change
+    /// of the slope, |Δ tan α|.
+    pub fn noisy_slope(&self, sigma_deg: f64, pattern: NoisePattern) -> (Vec<f64>, f64) {
+        let mut worst: f64 = 0.0;
+        let s = self
+            .slope
+            .iter()
+            .zip(&self.cells)
+            .enumerate()
+            .map(|(k, (v, c))| {
+                if *c != Cell::Unknown {
+                    return *v;
+                }
+                let u = match pattern {
+                    NoisePattern::Uniform => {
+                        3f64.sqrt()
+                            * (((k as u64).wrapping_mul(2654435761) % 10000) as f64 / 5000.0 - 1.0)
+                    }
+                    NoisePattern::Checkerboard => {
+                        if (k % self.n + k / self.n).is_multiple_of(2) {
+                            1.0
+                        } else {
+                            -1.0
+                        }
+                    }
+                };
+                let theta = (2.0 * v.atan().to_degrees() + sigma_deg * u).max(0.0);
+                let t = (theta.to_radians() / 2.0).tan();
+                worst = worst.max((t - v).abs());
+                t
+            })
+            .collect();
+        (s, worst)
+    }
+
+    /// θ in degrees (θ = 2α) with about `frac` of all cells masked (NaN) at hashed,
+    /// reproducible positions.
+    pub fn masked_theta_deg(&self, frac: f64) -> Vec<f64> {
+        let every = (1.0 / frac.clamp(1e-9, 1.0)).round() as u64;
+        self.slope
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                if mix(k as u64).is_multiple_of(every) {
+                    f64::NAN
+                } else {
+                    2.0 * s.atan().to_degrees()
+                }
+            })
+            .collect()
+    }
+
+    /// Largest |e − mean of e over its 3×3 neighbourhood| of the error e = h − exact,
+    /// over cells whose neighbourhood is finite, as a fraction of the peak: the
+    /// oscillating (odd–even, checkerboard) part of the error.
+    pub fn oscillation(&self, h: &[f64]) -> f64 {
+        let n = self.n;
+        let e: Vec<f64> = h.iter().zip(&self.exact_um).map(|(a, b)| a - b).collect();
+        let mut worst: f64 = 0.0;
+        for j in 1..n - 1 {
+            for i in 1..n - 1 {
+                let mut sum = 0.0;
+                for dj in 0..3 {
+                    for di in 0..3 {
+                        sum += e[(j + dj - 1) * n + i + di - 1];
+                    }
+                }
+                let d = (e[j * n + i] - sum / 9.0).abs();
+                if d.is_finite() {
+                    worst = worst.max(d);
+                }
+            }
+        }
+        worst / self.peak_um
     }
 
     /// Max and RMS |h − exact| over the grid, as fractions of the peak.

@@ -35,6 +35,10 @@ pub struct FastMarching {
     pub order: u8,
     /// Stencil.
     pub stencil: Stencil,
+    /// Store the height field in f32 (each new value rounded to f32), as an f32
+    /// implementation would; the arithmetic of one update stays f64. For measuring
+    /// what f32 accumulation loses on large grids (BENCHMARKS.md); normally false.
+    pub f32_storage: bool,
 }
 
 const FAR: u8 = 0;
@@ -138,6 +142,20 @@ impl Grid<'_> {
 }
 
 impl FastMarching {
+    /// Fast marching of `order` on `stencil`, f64 storage.
+    pub fn new(order: u8, stencil: Stencil) -> Self {
+        Self {
+            order,
+            stencil,
+            f32_storage: false,
+        }
+    }
+
+    #[inline]
+    fn store(&self, v: f64) -> f64 {
+        if self.f32_storage { v as f32 as f64 } else { v }
+    }
+
     fn update(&self, g: &Grid, x: isize, y: isize, f: f64, s: f64) -> f64 {
         let order = self.order.clamp(1, 3);
         let mut u = g.solve_pair(x, y, [(1, 0), (0, 1)], s * f, order);
@@ -157,9 +175,14 @@ impl FastMarching {
 
 impl HeightSolver for FastMarching {
     fn name(&self) -> String {
-        match self.stencil {
+        let base = match self.stencil {
             Stencil::Four => format!("fmm{}", self.order),
             Stencil::Eight => format!("msfm{}", self.order),
+        };
+        if self.f32_storage {
+            base + "-f32"
+        } else {
+            base
         }
     }
 
@@ -215,7 +238,7 @@ impl HeightSolver for FastMarching {
                     u: &u,
                     state: &state,
                 };
-                let v = self.update(&g, x, y, slope[k], s);
+                let v = self.store(self.update(&g, x, y, slope[k], s));
                 u[k] = v;
                 state[k] = TRIAL;
                 heap.push_or_decrease(k, &u);
@@ -241,7 +264,7 @@ impl HeightSolver for FastMarching {
                     u: &u,
                     state: &state,
                 };
-                let v = self.update(&g, xx, yy, slope[q], s);
+                let v = self.store(self.update(&g, xx, yy, slope[q], s));
                 if v < u[q] {
                     u[q] = v;
                     state[q] = TRIAL;
@@ -334,10 +357,7 @@ impl HeightSolver for DefectCorrected {
 
     fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
         let t0 = Instant::now();
-        let fm = FastMarching {
-            order: self.base,
-            stencil: Stencil::Four,
-        };
+        let fm = FastMarching::new(self.base, Stencil::Four);
         let mut sol = fm.solve(p)?;
         let mut iterations = sol.report.iterations;
         let mut change = 0.0f64;
@@ -405,10 +425,7 @@ mod tests {
     fn a_plane_is_exact_for_every_order() {
         let (s, c) = ramp(20, 0.03);
         for order in 1..=3 {
-            let fm = FastMarching {
-                order,
-                stencil: Stencil::Four,
-            };
+            let fm = FastMarching::new(order, Stencil::Four);
             let sol = fm
                 .solve(&Problem {
                     nx: 20,

@@ -13,7 +13,6 @@
 //! The viscosity solution is the *bump*; polarity is applied by the caller.
 
 pub mod cases;
-#[cfg(feature = "dnn")]
 pub mod dnn;
 pub mod fmm;
 pub mod fsm;
@@ -163,7 +162,7 @@ pub trait HeightSolver: Send + Sync {
 pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
     use fmm::{FastMarching, Stencil};
     let fm =
-        |order, stencil| Some(Box::new(FastMarching { order, stencil }) as Box<dyn HeightSolver>);
+        |order, stencil| Some(Box::new(FastMarching::new(order, stencil)) as Box<dyn HeightSolver>);
     match name {
         "fmm1" => fm(1, Stencil::Four),
         "fmm2" => fm(2, Stencil::Four),
@@ -172,7 +171,6 @@ pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
         "msfm2" => fm(2, Stencil::Eight),
         "msfm3" => fm(3, Stencil::Eight),
         "fsm1" => Some(Box::new(fsm::FastSweeping::default())),
-        #[cfg(feature = "dnn")]
         n if n == "dnn" || n.starts_with("dnn:") => {
             // `dnn` trains 20 000 iterations (the paper's count); `dnn:N` trains N.
             let iterations = match n.strip_prefix("dnn:") {
@@ -181,7 +179,11 @@ pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
             };
             Some(Box::new(dnn::Dnn {
                 iterations,
-                progress: Some(|it, loss| log::info!("dnn iteration {it}: loss {loss:.3e}")),
+                progress: Some(std::sync::Arc::new(|it, n, loss| {
+                    if it % 1000 == 0 || it == n {
+                        log::info!("dnn iteration {it}/{n}: loss {loss:.3e}")
+                    }
+                })),
                 ..Default::default()
             }))
         }

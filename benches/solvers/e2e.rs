@@ -1,0 +1,66 @@
+//! End-to-end section of the solver benchmark: a 5472×3648 frame whose features cover
+//! 5 %, rendered with the default camera, then hue → θ and heights (decoding excluded).
+
+use super::time_best;
+use oneshot_brdf::calib::fitfile::FitFile;
+use oneshot_brdf::camera::CameraConfig;
+use oneshot_brdf::reconstruct::height::{HeightParams, Polarity, heights};
+use oneshot_brdf::reconstruct::huemap::{HueMapParams, angle_map};
+use oneshot_brdf::render::Renderer;
+use oneshot_brdf::scene::{Feature, Scene};
+use oneshot_brdf::solver::by_name;
+
+pub fn run() {
+    println!(
+        "\nEnd to end, 5472×3648 frame, features covering 5 % (hue → θ → heights, decoding excluded), 2 threads:"
+    );
+    let features: Vec<Feature> = (0..6)
+        .map(|k| Feature::Trig {
+            alpha0_deg: 2.5,
+            r0_mm: 2.0,
+            center_um: [
+                -9000.0 + 3600.0 * k as f64,
+                if k % 2 == 0 { -3000.0 } else { 3000.0 },
+            ],
+            polarity: Polarity::Bump,
+        })
+        .collect();
+    let scene = Scene {
+        width_px: 5472,
+        height_px: 3648,
+        pixel_um: Some(4.7),
+        seed: 1,
+        camera: None,
+        features,
+    };
+    let fields = scene.fields(4.7).unwrap();
+    let cover =
+        fields.theta_rad.data().iter().filter(|t| **t > 0.0).count() as f64 / (5472.0 * 3648.0);
+    let sys = oneshot_brdf::system::SystemDefinition::default();
+    let img = Renderer::new(&sys, CameraConfig::default()).render(&fields.theta_rad, 1);
+    let fit = FitFile::load(std::path::Path::new("calib-data/calibration/fit.json")).unwrap();
+    let cal = fit.calibration();
+    let solver = by_name(oneshot_brdf::solver::IMAGE_SOLVER).unwrap();
+    let (t_angle, am) = time_best(3, || angle_map(&img, &cal, &HueMapParams::default()));
+    let pol = |_: usize, _: &[usize]| Polarity::Bump;
+    let (t_height, hr) = time_best(3, || {
+        heights(
+            &am.theta_deg,
+            &HeightParams {
+                flat_theta_deg: 0.0,
+                solver: solver.as_ref(),
+                polarity: &pol,
+                margin_px: 2,
+            },
+        )
+        .unwrap()
+    });
+    println!(
+        "  coverage {:.1} %, {} features: hue→θ {:.0} ms, heights {:.0} ms, total {:.0} ms",
+        cover * 100.0,
+        hr.features.len(),
+        t_angle * 1e3,
+        t_height * 1e3,
+        (t_angle + t_height) * 1e3
+    );
+}

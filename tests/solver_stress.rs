@@ -1,0 +1,175 @@
+//! Numerical stability of every height solver, asserted where fast (the curves at 256²
+//! and 8192² are in `cargo bench --bench solvers -- stress`, BENCHMARKS.md): θ noise,
+//! checkerboard noise, masked pixels, the slope scale (α0 = 0.01° … 30°), and fields
+//! with kinks and ridges. Every case has an exact solution (`solver::cases`).
+//!
+//! The third-order marching schemes (`fmm3`, `msfm3`) are held only to finite heights:
+//! they are unstable, as these tests first showed (msfm3: 4.4 % on the 128² cone against
+//! a 3.8 % bound, and above the Lipschitz bound under 0.001° noise; fmm3: 4.5 % on the
+//! 256² cone), which is why neither is a default.
+
+use oneshot_brdf::grid::Grid;
+use oneshot_brdf::reconstruct::height::{HeightParams, Polarity, heights};
+use oneshot_brdf::solver::cases::{Case, NoisePattern, cone, paper_trig, pyramid};
+use oneshot_brdf::solver::{Cell, HeightSolver, Problem, SOLVER_NAMES, by_name};
+
+fn solve(name: &str, c: &Case, slope: &[f64]) -> Vec<f64> {
+    let h = by_name(name)
+        .unwrap()
+        .solve(&Problem {
+            slope,
+            ..c.problem()
+        })
+        .unwrap()
+        .height_um;
+    for (k, (v, cell)) in h.iter().zip(&c.cells).enumerate() {
+        assert!(
+            *cell != Cell::Unknown || v.is_finite(),
+            "{name}: non-finite height {v} at cell {k}"
+        );
+    }
+    h
+}
+
+/// Third-order marching: unstable (see the module doc).
+fn third_order(name: &str) -> bool {
+    name.ends_with('3')
+}
+
+fn stable() -> impl Iterator<Item = &'static str> {
+    SOLVER_NAMES.into_iter().filter(|s| !third_order(s))
+}
+
+/// |Δh| ≤ reach · max|Δ tan α| for the exact solution; each solver's error under noise
+/// stays within its noiseless error plus that bound, for uniform and checkerboard noise.
+#[test]
+fn noise_grows_the_error_no_more_than_the_lipschitz_bound() {
+    let c = paper_trig(128, 1.0);
+    for name in SOLVER_NAMES {
+        let clean = c.errors(&solve(name, &c, &c.slope)).0;
+        for pattern in [NoisePattern::Uniform, NoisePattern::Checkerboard] {
+            for sigma in [0.001, 0.01, 0.1] {
+                let (slope, worst) = c.noisy_slope(sigma, pattern);
+                let e = c.errors(&solve(name, &c, &slope)).0;
+                let bound = clean + c.reach_um * worst / c.peak_um;
+                if !third_order(name) {
+                    assert!(
+                        e <= bound,
+                        "{name}, {pattern:?} σ = {sigma}°: error {e} above bound {bound}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The equation scales: tan α → k·tan α gives h → k·h, so the relative error is the
+/// same at α0 = 0.01° and 30° as at 1° (the paper's 2.3 % / 1.0 % at 1° / 10° is not a
+/// property of the equation).
+#[test]
+fn the_relative_error_does_not_depend_on_the_slope_scale() {
+    let base = paper_trig(96, 1.0);
+    for name in SOLVER_NAMES {
+        let e1 = base.errors(&solve(name, &base, &base.slope)).0;
+        for a0 in [0.01, 30.0] {
+            let c = paper_trig(96, a0);
+            let e = c.errors(&solve(name, &c, &c.slope)).0;
+            assert!(
+                (e - e1).abs() <= 1e-9 * e1,
+                "{name}: α0 = {a0}° gives {e}, 1° gives {e1}"
+            );
+        }
+    }
+}
+
+/// A cone (kinks at apex and rim) and a square pyramid (diagonal ridges): the error
+/// stays at the problem's own discretisation level, two cells of slope (the rim's
+/// reference cells sit up to one cell outside the true edge).
+#[test]
+fn kinks_and_ridges_stay_within_two_cells_of_slope() {
+    for (what, c) in [("cone", cone(128, 0.03)), ("pyramid", pyramid(128, 0.03))] {
+        let bound = 2.0 * c.spacing_um / c.reach_um;
+        for name in SOLVER_NAMES {
+            let h = solve(name, &c, &c.slope);
+            let e = c.errors(&h).0;
+            if !third_order(name) {
+                assert!(e <= bound, "{name} on the {what}: error {e} above {bound}");
+            }
+        }
+    }
+}
+
+/// Masked pixels (NaN θ) through the reconstruct height stage: NaN exactly at the
+/// masked pixels, never in valid ones (10 % masking once put NaN on valid flat pixels
+/// enclosed by masked ones), and the error stays near the unmasked one: the harmonic
+/// fill changes slopes by only O(spacing² · curvature).
+#[test]
+fn masked_pixels_stay_nan_and_never_spread() {
+    let c = paper_trig(256, 1.0);
+    for name in stable() {
+        let clean = c.errors(&solve(name, &c, &c.slope)).0;
+        for frac in [0.001, 0.01, 0.1] {
+            let theta = c.masked_theta_deg(frac);
+            let grid = Grid::from_vec(c.n, c.n, c.spacing_um, theta.clone()).unwrap();
+            let s = by_name(name).unwrap();
+            let pol = |_: usize, _: &[usize]| Polarity::Bump;
+            let r = heights(
+                &grid,
+                &HeightParams {
+                    flat_theta_deg: 0.0,
+                    solver: s.as_ref(),
+                    polarity: &pol,
+                    margin_px: 2,
+                },
+            )
+            .unwrap();
+            let mut worst: f64 = 0.0;
+            for (k, h) in r.height_um.data().iter().enumerate() {
+                if theta[k].is_nan() {
+                    assert!(h.is_nan(), "{name}: masked pixel {k} got height {h}");
+                } else {
+                    assert!(
+                        h.is_finite(),
+                        "{name}, {frac}: valid pixel {k} has height {h}"
+                    );
+                    worst = worst.max((h - c.exact_um[k]).abs());
+                }
+            }
+            let e = worst / c.peak_um;
+            assert!(
+                e <= 4.0 * clean,
+                "{name}, {frac} masked: error {e}, unmasked {clean}"
+            );
+        }
+    }
+}
+
+/// The DNN is held to finite heights on the same stress fields (a short training: its
+/// accuracy is measured in the benchmark).
+#[test]
+fn the_dnn_gives_finite_heights_on_stress_fields() {
+    use oneshot_brdf::solver::dnn::Dnn;
+    let d = Dnn {
+        width: 16,
+        iterations: 100,
+        ..Default::default()
+    };
+    let base = paper_trig(32, 1.0);
+    let (checker, _) = base.noisy_slope(0.1, NoisePattern::Checkerboard);
+    for (c, slope) in [
+        (cone(32, 0.03), None),
+        (pyramid(32, 0.03), None),
+        (paper_trig(32, 30.0), None),
+        (base.clone(), Some(checker)),
+    ] {
+        let slope = slope.unwrap_or_else(|| c.slope.clone());
+        let h = d
+            .solve(&Problem {
+                slope: &slope,
+                ..c.problem()
+            })
+            .unwrap()
+            .height_um;
+        assert!(h.iter().all(|v| v.is_finite()));
+    }
+}
