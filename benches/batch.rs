@@ -68,6 +68,7 @@ fn main() {
         gsf: true,
         x3p: true,
         profile: None,
+        solver_progress: None,
     };
     let r = run_batch(&job, &images, &dir.join("out"), |_, _| {}).unwrap();
     println!(

@@ -58,7 +58,11 @@ pub fn hue_fast(r: f32, g: f32, b: f32) -> (f32, f32, f32) {
 
 /// The smallest signed hue change from `from` to `to`, degrees in (−180, 180].
 pub fn unwrap_delta_deg(from: f64, to: f64) -> f64 {
-    let mut d = (to - from) % 360.0;
+    let mut d = to - from;
+    // `%` is a libm call; for |d| < 360 (wrapped hues) it is the identity.
+    if !(d > -360.0 && d < 360.0) {
+        d %= 360.0;
+    }
     if d > 180.0 {
         d -= 360.0;
     } else if d <= -180.0 {

@@ -5,7 +5,7 @@ use clap::Parser;
 use oneshot_brdf::reconstruct::batch::{BatchReport, expand_inputs, run_batch};
 use oneshot_brdf::reconstruct::height::Polarity;
 use oneshot_brdf::reconstruct::input::parse_pixel_size_um;
-use oneshot_brdf::reconstruct::job::{AngleKind, AngleUnit, ReconstructJob, Source};
+use oneshot_brdf::reconstruct::job::{AngleKind, AngleUnit, ProgressHook, ReconstructJob, Source};
 use oneshot_brdf::system::SystemDefinition;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -66,8 +66,10 @@ struct Args {
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: PathBuf,
     /// Height solver: auto (fmm2 for images, fmm2dc1 for exact angle fields: the
-    /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fmm3, msfm1-3, fsm1;
-    /// with the `dnn` feature: dnn (20 000 Adam iterations) or dnn:N (N iterations).
+    /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fsm1, msfm1-2, and
+    /// the unstable third-order fmm3 and msfm3 (comparison only); dnn, the paper's
+    /// network (20 000 Adam iterations, minutes per feature, a progress bar shows the
+    /// loss) or dnn:N (N iterations).
     #[arg(long, default_value = oneshot_brdf::solver::DEFAULT_SOLVER)]
     solver: String,
     /// Polarity of every feature.
@@ -195,6 +197,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
         gsf: !a.no_gsf,
         x3p: !a.no_x3p,
         profile: a.profile.as_deref().map(parse_line).transpose()?,
+        solver_progress: None,
     };
     if a.image.len() > 1 || a.image.first().is_some_and(|p| p.is_dir()) {
         let images = expand_inputs(&a.image)?;
@@ -209,9 +212,31 @@ fn run(a: &Args) -> Result<Outcome, String> {
         bar.finish_and_clear();
         return r.map(Outcome::Batch);
     }
-    job.run()
+    let mut job = job;
+    let bar = a.solver.starts_with("dnn").then(|| {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} iterations, {msg}, ETA {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        let b = bar.clone();
+        job.solver_progress = Some(ProgressHook(std::sync::Arc::new(move |it, n, loss| {
+            b.set_length(n as u64);
+            b.set_position(it as u64);
+            b.set_message(format!("loss {loss:.3e}"));
+        })));
+        bar
+    });
+    let r = job
+        .run()
         .map(|r| Outcome::Single(Box::new(r)))
-        .map_err(|e| e.to_string())
+        .map_err(|e| e.to_string());
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    r
 }
 
 fn main() -> ExitCode {

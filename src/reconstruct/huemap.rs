@@ -73,49 +73,59 @@ pub struct AngleMap {
     pub invalid: Grid<Invalid>,
 }
 
+/// Logs (debug) the time since `t` for one stage and restarts `t`.
+pub(crate) fn lap(t: &mut std::time::Instant, stage: &str) {
+    log::debug!("{stage}: {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
+    *t = std::time::Instant::now();
+}
+
 /// Computes θ for every pixel.
 pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> AngleMap {
     let (nx, ny) = (img.nx(), img.ny());
     let origin = cal.origin_deg as f32;
-    // Per pixel: wrapped hue descent (NaN when unreadable), chroma, and the reason.
-    let mut wv = vec![f32::NAN; nx * ny];
-    let mut chroma = vec![0.0f32; nx * ny];
-    let mut reason = vec![Invalid::None; nx * ny];
+    let mut t = std::time::Instant::now();
+    // Per pixel: wrapped hue descent (NaN when unreadable) and the reason, written in
+    // parallel straight into their arrays (no serial pre-fill of frame-sized buffers).
     let (dark, clip, sat) = (p.dark as f32, p.clip as f32, p.min_saturation as f32);
-    wv.par_chunks_mut(nx.max(1))
-        .zip(chroma.par_chunks_mut(nx.max(1)))
-        .zip(reason.par_chunks_mut(nx.max(1)))
-        .enumerate()
-        .for_each(|(j, ((wrow, crow), rrow))| {
-            for i in 0..nx {
-                let c = img.data()[j * nx + i];
-                let mut rgb = c;
-                if rgb.iter().any(|v| !v.is_finite()) {
-                    rrow[i] = Invalid::Dark;
-                    continue;
-                }
-                if rgb.iter().any(|&v| v >= clip) {
-                    rrow[i] = Invalid::Clipped;
-                    continue;
-                }
-                if p.srgb {
-                    rgb = rgb.map(|v| srgb_to_linear(v as f64) as f32);
-                }
-                let (h, ch, v) = hue_fast(rgb[0], rgb[1], rgb[2]);
-                if v < dark {
-                    rrow[i] = Invalid::Dark;
-                } else if ch <= 0.0 || ch < sat * v {
-                    rrow[i] = Invalid::LowChroma;
-                } else {
-                    wrow[i] = (origin - h).rem_euclid(360.0);
-                    crow[i] = ch;
-                }
-            }
-        });
+    let classify = |c: &[f32; 3]| -> (f32, Invalid) {
+        let mut rgb = *c;
+        if rgb.iter().any(|v| !v.is_finite()) {
+            return (f32::NAN, Invalid::Dark);
+        }
+        if rgb.iter().any(|&v| v >= clip) {
+            return (f32::NAN, Invalid::Clipped);
+        }
+        if p.srgb {
+            rgb = rgb.map(|v| srgb_to_linear(v as f64) as f32);
+        }
+        let (h, ch, v) = hue_fast(rgb[0], rgb[1], rgb[2]);
+        if v < dark {
+            (f32::NAN, Invalid::Dark)
+        } else if ch <= 0.0 || ch < sat * v {
+            (f32::NAN, Invalid::LowChroma)
+        } else {
+            let d = origin - h;
+            // rem_euclid without the libm call where one wrap suffices (same value).
+            let w = if (0.0..360.0).contains(&d) {
+                d
+            } else if (-360.0..0.0).contains(&d) {
+                d + 360.0
+            } else {
+                d.rem_euclid(360.0)
+            };
+            (w, Invalid::None)
+        }
+    };
+    let (mut wv, mut reason) = (Vec::new(), Vec::new());
+    img.data()
+        .par_iter()
+        .map(classify)
+        .unzip_into_vecs(&mut wv, &mut reason);
+    lap(&mut t, "hue pass");
     let tol = p.dead_tolerance_deg.max(cal.u_tolerance_deg) as f32;
     let n = nx * ny;
     let zero_mask: Vec<bool> = wv.par_iter().map(|&w| w < tol || w > 360.0 - tol).collect();
-    let mut u = vec![f32::NAN; n];
+    lap(&mut t, "dead-zone mask");
     let start_value = |w: f32| if w > 180.0 { w - 360.0 } else { w };
     // Seeds. Only the few pixels outside the dead zone (the features) are labelled:
     // 8-connected clusters of them, each with its bounding box. Dead-zone pixels outside
@@ -128,15 +138,23 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         .into_iter()
         .map(|c| grown(c.bbox, nx, ny))
         .collect();
+    lap(&mut t, "clusters");
     let in_box = box_mask(&boxes, nx, ny);
     // Inside the boxes, background is what connects through dead-zone pixels to the
     // background outside every box (or to the frame border).
     let reached = flood_from_outside(&zero_mask, &in_box, &boxes, nx, ny);
-    u.par_iter_mut().enumerate().for_each(|(k, uk)| {
-        if zero_mask[k] && (!in_box[k] || reached[k]) {
-            *uk = start_value(wv[k]);
+    lap(&mut t, "background flood");
+    // u lives only inside the boxes: every pixel outside them is dead zone (θ = 0) or
+    // unreadable, and the growth never leaves the boxes.
+    let mut u: Vec<f32> = (0..n).into_par_iter().map(|_| f32::NAN).collect();
+    for &b in &boxes {
+        for k in box_pixels(b, nx) {
+            if zero_mask[k] && reached[k] {
+                u[k] = start_value(wv[k]);
+            }
         }
-    });
+    }
+    lap(&mut t, "seeds");
     let mut seen = reached;
     // Interior dead-zone patches where the hue *starts* (candidates; used only if the
     // growth from the background alone goes wrong, see below).
@@ -176,15 +194,23 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             }
         }
     }
-    if u.iter().all(|v| v.is_nan()) {
-        for k in 0..n {
-            if zero_mask[k] {
-                u[k] = start_value(wv[k]);
+    lap(&mut t, "interior patches");
+    // No background at all (nothing outside the boxes, nothing reached): every
+    // dead-zone pixel seeds.
+    let background_outside = zero_mask.par_iter().zip(&in_box).any(|(z, b)| *z && !*b);
+    let any_reached = boxes
+        .iter()
+        .any(|&b| box_pixels(b, nx).any(|k| !u[k].is_nan()));
+    if !background_outside && !any_reached {
+        for &b in &boxes {
+            for k in box_pixels(b, nx) {
+                if zero_mask[k] {
+                    u[k] = start_value(wv[k]);
+                }
             }
         }
     }
     drop(seen);
-    drop(in_box);
     // Quality-guided growth, from the background alone first. Smooth features unwrap
     // correctly from outside (their apex comes out at u ≈ 0 by itself). A hue jump of
     // more than 180° at a slope discontinuity (a droplet's rim) takes a wrong branch,
@@ -197,7 +223,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         let mut lowest = 181usize;
         let push = |k: usize, u: &[f32], buckets: &mut Vec<Vec<u32>>, lowest: &mut usize| {
             for q in neighbours4(k, nx, ny) {
-                if u[q].is_nan() && wv[q].is_finite() {
+                if u[q].is_nan() && wv[q].is_finite() && in_box[q] {
                     let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
                     let b = (step.round() as usize).min(180);
                     buckets[b].push(q as u32);
@@ -209,7 +235,8 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         for &b in &boxes {
             for k in box_pixels(b, nx) {
                 if !u[k].is_nan()
-                    && neighbours4(k, nx, ny).any(|q| u[q].is_nan() && wv[q].is_finite())
+                    && neighbours4(k, nx, ny)
+                        .any(|q| u[q].is_nan() && wv[q].is_finite() && in_box[q])
                 {
                     push(k, u, &mut buckets, &mut lowest);
                 }
@@ -259,7 +286,9 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     }
     let impossible = -(30.0f32.max(10.0 * tol));
     if let Some(mut again) = seeds_only
-        && u.iter().any(|&v| v < impossible)
+        && boxes
+            .iter()
+            .any(|&b| box_pixels(b, nx).any(|k| u[k] < impossible))
     {
         for patch in &interior {
             for &k in patch {
@@ -269,33 +298,37 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         grow(&mut again);
         u = again;
     }
+    lap(&mut t, "unwrapping");
     let (_, u_max) = cal.u_range_deg();
-    let mut theta = vec![f64::NAN; n];
-    theta
-        .par_chunks_mut(nx.max(1))
-        .zip(reason.par_chunks_mut(nx.max(1)))
+    let (mut theta, mut why) = (Vec::new(), Vec::new());
+    reason
+        .into_par_iter()
         .enumerate()
-        .for_each(|(j, (trow, rrow))| {
-            for i in 0..nx {
-                let k = j * nx + i;
-                if rrow[i] != Invalid::None {
-                    continue;
-                }
-                let uk = u[k] as f64;
-                if uk.is_nan() {
-                    rrow[i] = Invalid::Unreached;
-                } else if uk < tol as f64 {
-                    trow[i] = 0.0;
-                } else if uk > u_max {
-                    rrow[i] = Invalid::OutOfRange;
-                } else {
-                    match cal.theta_deg(uk) {
-                        Some(t) => trow[i] = t,
-                        None => rrow[i] = Invalid::OutOfRange,
-                    }
+        .map(|(k, r)| {
+            if r != Invalid::None {
+                return (f64::NAN, r);
+            }
+            if !in_box[k] {
+                // Readable and outside every box: dead zone.
+                return (0.0, r);
+            }
+            let uk = u[k] as f64;
+            if uk.is_nan() {
+                (f64::NAN, Invalid::Unreached)
+            } else if uk < tol as f64 {
+                (0.0, r)
+            } else if uk > u_max {
+                (f64::NAN, Invalid::OutOfRange)
+            } else {
+                match cal.theta_deg(uk) {
+                    Some(t) => (t, r),
+                    None => (f64::NAN, Invalid::OutOfRange),
                 }
             }
-        });
+        })
+        .unzip_into_vecs(&mut theta, &mut why);
+    let reason = why;
+    lap(&mut t, "hue to θ");
     AngleMap {
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
         invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),

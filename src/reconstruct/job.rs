@@ -9,7 +9,7 @@ use crate::reconstruct::height::{FeatureSummary, HeightError, HeightParams, Pola
 use crate::reconstruct::huemap::{HueMapParams, Invalid, angle_map};
 use crate::reconstruct::input::{InputError, read_field};
 use crate::reconstruct::output::{write_colour_map, write_field, write_ply};
-use crate::solver::by_name;
+use crate::solver::by_name_with_progress;
 use crate::system::SystemDefinition;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -86,6 +86,19 @@ pub struct ReconstructJob {
     pub x3p: bool,
     /// Profile line `[x0, y0, x1, y1]` in pixels; through the highest peak when `None`.
     pub profile: Option<[f64; 4]>,
+    /// Training progress of an iterative solver (the DNN), e.g. for a progress bar;
+    /// `None`: logged at info level.
+    pub solver_progress: Option<ProgressHook>,
+}
+
+/// A training-progress callback: (iterations done, planned, loss).
+#[derive(Clone)]
+pub struct ProgressHook(pub crate::solver::dnn::Progress);
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressHook")
+    }
 }
 
 /// Why a reconstruction failed; `exit_code` is 2 for bad input.
@@ -171,7 +184,8 @@ impl ReconstructJob {
             ("auto", Source::AngleField { .. }) => crate::solver::EXACT_INPUT_SOLVER,
             (n, _) => n,
         };
-        let solver = by_name(name).ok_or_else(|| {
+        let hook = self.solver_progress.as_ref().map(|h| h.0.clone());
+        let solver = by_name_with_progress(name, hook).ok_or_else(|| {
             ReconstructError::Usage(format!(
                 "unknown solver {:?}; choose one of {}",
                 self.solver,

@@ -34,10 +34,23 @@ pub struct Cluster {
 pub fn clusters8(excluded: &[bool], nx: usize, ny: usize) -> Vec<Cluster> {
     let mut seen = vec![false; nx * ny];
     let mut out = Vec::new();
-    for s0 in 0..nx * ny {
-        if excluded[s0] || seen[s0] {
+    let n = nx * ny;
+    let mut s0 = 0;
+    while s0 < n {
+        // Skip runs of excluded pixels (the background, most of a frame) eight at a time.
+        if s0.is_multiple_of(8)
+            && s0 + 8 <= n
+            && <[bool; 8]>::try_from(&excluded[s0..s0 + 8]).is_ok_and(|c| c == [true; 8])
+        {
+            s0 += 8;
             continue;
         }
+        let here = s0;
+        s0 += 1;
+        if excluded[here] || seen[here] {
+            continue;
+        }
+        let s0 = here;
         seen[s0] = true;
         let mut pixels = vec![s0];
         let mut i = 0;

@@ -45,8 +45,8 @@ const FAR: u8 = 0;
 const TRIAL: u8 = 1;
 const KNOWN: u8 = 2;
 const OUT: u8 = 3;
-/// Known reference cell (h = 0): usable as the first upwind point only, never as a
-/// further point of a higher-order stencil (the height has a kink at the reference's edge).
+/// Known reference cell (h = 0); used like an accepted cell, also as a further point of
+/// the higher-order stencils (excluding it there was measured to be worse).
 const REF: u8 = 4;
 
 struct Grid<'a> {
@@ -241,11 +241,11 @@ impl HeightSolver for FastMarching {
                 let v = self.store(self.update(&g, x, y, slope[k], s));
                 u[k] = v;
                 state[k] = TRIAL;
-                heap.push_or_decrease(k, &u);
+                heap.push_or_decrease(k, u[k]);
             }
         }
         let mut accepted = 0;
-        while let Some(k) = heap.pop(&u) {
+        while let Some(k) = heap.pop() {
             state[k] = KNOWN;
             accepted += 1;
             let (x, y) = ((k % nx) as isize, (k / nx) as isize);
@@ -268,7 +268,7 @@ impl HeightSolver for FastMarching {
                 if v < u[q] {
                     u[q] = v;
                     state[q] = TRIAL;
-                    heap.push_or_decrease(q, &u);
+                    heap.push_or_decrease(q, u[q]);
                 }
             }
         }

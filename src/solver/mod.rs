@@ -160,6 +160,15 @@ pub trait HeightSolver: Send + Sync {
 
 /// The solvers by name, for `--solver`.
 pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
+    by_name_with_progress(name, None)
+}
+
+/// [`by_name`], with the DNN's training progress going to `progress` (else to the log
+/// at info level, every 1000 iterations).
+pub fn by_name_with_progress(
+    name: &str,
+    progress: Option<dnn::Progress>,
+) -> Option<Box<dyn HeightSolver>> {
     use fmm::{FastMarching, Stencil};
     let fm =
         |order, stencil| Some(Box::new(FastMarching::new(order, stencil)) as Box<dyn HeightSolver>);
@@ -179,10 +188,12 @@ pub fn by_name(name: &str) -> Option<Box<dyn HeightSolver>> {
             };
             Some(Box::new(dnn::Dnn {
                 iterations,
-                progress: Some(std::sync::Arc::new(|it, n, loss| {
-                    if it % 1000 == 0 || it == n {
-                        log::info!("dnn iteration {it}/{n}: loss {loss:.3e}")
-                    }
+                progress: Some(progress.unwrap_or_else(|| {
+                    std::sync::Arc::new(|it, n, loss| {
+                        if it % 1000 == 0 || it == n {
+                            log::info!("dnn iteration {it}/{n}: loss {loss:.3e}")
+                        }
+                    })
                 })),
                 ..Default::default()
             }))

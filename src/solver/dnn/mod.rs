@@ -544,7 +544,11 @@ mod tests {
         let (a, b) = (plain.solve(&p).unwrap(), c2f.solve(&p).unwrap());
         assert_eq!(b.report.iterations, 1500);
         let (ea, eb) = (c.errors(&a.height_um).0, c.errors(&b.height_um).0);
-        eprintln!("25²: plain {:.2}%, coarse-to-fine {:.2}%", ea * 100.0, eb * 100.0);
+        eprintln!(
+            "25²: plain {:.2}%, coarse-to-fine {:.2}%",
+            ea * 100.0,
+            eb * 100.0
+        );
         assert!(eb < 1.5 * ea, "coarse-to-fine {eb}, plain {ea}");
     }
 
