@@ -4,7 +4,8 @@ as `cargo bench --bench solvers`.
 
 Run: pip install scikit-fmm numpy && python3 bench/skfmm_peer.py
 The zero contour of phi = rho - R0/2 is the feature's edge; travel time at speed 1/tan(alpha)
-is the height (bump). Times are best of 3 (n <= 1024) or one run.
+is the height (bump). Times are best of 3 (n <= 1024) or one run. Also writes
+bench/skfmm.csv, which `cargo bench --bench solvers` adds to its plot.
 """
 import time
 
@@ -12,6 +13,7 @@ import numpy as np
 import skfmm
 
 R0, HALF = 2000.0, 1200.0
+rows = ["solver,n,alpha0_deg,max_err_pct,rms_err_pct,time_ms"]
 print("| solver | n | alpha0 | max error (% of peak) | RMS error (%) | time (ms) |")
 print("|---|---|---|---|---|---|")
 for n in (256, 512, 1024, 2048, 4096):
@@ -34,4 +36,8 @@ for n in (256, 512, 1024, 2048, 4096):
             h = np.where(inside, np.ma.filled(tt, 0.0), 0.0)
         peak = a0 * R0 / np.pi
         err = np.abs(h - exact)
-        print(f"| scikit-fmm order 2 | {n} | {a0deg:g} | {err.max() / peak * 100:.5f} | {np.sqrt((err**2).mean()) / peak * 100:.5f} | {best * 1e3:.1f} |")
+        mx, rms = err.max() / peak * 100, np.sqrt((err**2).mean()) / peak * 100
+        print(f"| scikit-fmm order 2 | {n} | {a0deg:g} | {mx:.5f} | {rms:.5f} | {best * 1e3:.1f} |")
+        rows.append(f"scikit-fmm,{n},{a0deg:g},{mx:.6f},{rms:.6f},{best * 1e3:.4f}")
+with open("bench/skfmm.csv", "w") as out:
+    out.write("\n".join(rows) + "\n")

@@ -43,17 +43,22 @@ pub fn hue_fast(r: f32, g: f32, b: f32) -> (f32, f32, f32) {
     let max = r.max(g).max(b);
     let min = r.min(g).min(b);
     let c = max - min;
-    if c <= 0.0 {
-        return (0.0, 0.0, max);
-    }
-    let h = if max == r {
-        60.0 * ((g - b) / c)
+    // Branch-free: the sector's numerator and offset are selected, then one division,
+    // so rows of pixels vectorise; the same arithmetic as the textbook branches.
+    let (num, off) = if max == r {
+        (g - b, 0.0)
     } else if max == g {
-        60.0 * ((b - r) / c + 2.0)
+        (b - r, 2.0)
     } else {
-        60.0 * ((r - g) / c + 4.0)
+        (r - g, 4.0)
     };
-    (if h < 0.0 { h + 360.0 } else { h }, c, max)
+    let h = 60.0 * (num / c + off);
+    let h = if h < 0.0 { h + 360.0 } else { h };
+    if c > 0.0 {
+        (h, c, max)
+    } else {
+        (0.0, 0.0, max)
+    }
 }
 
 /// The smallest signed hue change from `from` to `to`, degrees in (−180, 180].

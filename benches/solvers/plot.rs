@@ -1,7 +1,8 @@
 //! The plot of the solver benchmark: run time against max error, the numerical solvers
 //! (α0 = 1°, one point per grid size) and the DNN's training curves (α0 = 1°, one curve
-//! per grid size, its error as training goes on), from `bench/solvers.csv` and
-//! `bench/dnn.csv` (whichever exist), into `bench/solvers.svg`.
+//! per grid size, its error as training goes on), from `bench/solvers.csv`,
+//! `bench/dnn.csv` and scikit-fmm's `bench/skfmm.csv` (whichever exist), into
+//! `bench/solvers.svg`.
 
 use plotters::prelude::*;
 
@@ -17,7 +18,9 @@ fn read(path: &str) -> Vec<Vec<String>> {
 }
 
 pub fn plot() {
-    let num = read("bench/solvers.csv");
+    let mut num = read("bench/solvers.csv");
+    // The outside peer, when `python3 bench/skfmm_peer.py` has been run.
+    num.extend(read("bench/skfmm.csv"));
     let dnn = read("bench/dnn.csv");
     let f = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
     // Series: (label, points (time ms, max error %)).

@@ -69,7 +69,8 @@ struct Args {
     /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fsm1, msfm1-2, and
     /// the unstable third-order fmm3 and msfm3 (comparison only); dnn, the paper's
     /// network (20 000 Adam iterations, minutes per feature, a progress bar shows the
-    /// loss) or dnn:N (N iterations).
+    /// loss) or dnn:N (N iterations); dnn-c2f[:N], the same network trained 95 % of
+    /// the iterations on a grid about 64 cells across first (several times faster).
     #[arg(long, default_value = oneshot_brdf::solver::DEFAULT_SOLVER)]
     solver: String,
     /// Polarity of every feature.

@@ -513,5 +513,8 @@ mod tests {
             SolverError::NoReference
         );
         assert!(by_name("nonsense").is_none() && by_name("fmm2dc11").is_none());
+        assert!(by_name("dnnx").is_none() && by_name("dnn:0").is_none());
+        assert_eq!(by_name("dnn-c2f:300").unwrap().name(), "dnn-c2f");
+        assert_eq!(by_name("dnn:300").unwrap().name(), "dnn");
     }
 }

@@ -180,14 +180,25 @@ pub fn by_name_with_progress(
         "msfm2" => fm(2, Stencil::Eight),
         "msfm3" => fm(3, Stencil::Eight),
         "fsm1" => Some(Box::new(fsm::FastSweeping::default())),
-        n if n == "dnn" || n.starts_with("dnn:") => {
-            // `dnn` trains 20 000 iterations (the paper's count); `dnn:N` trains N.
-            let iterations = match n.strip_prefix("dnn:") {
-                Some(v) => v.parse().ok().filter(|v| *v > 0)?,
-                None => 20_000,
+        n if n.starts_with("dnn") => {
+            // `dnn` trains 20 000 iterations (the paper's count); `dnn:N` trains N;
+            // `dnn-c2f[:N]` does 95 % of them on a grid about 64 cells across first.
+            let (base, count) = n.split_once(':').unwrap_or((n, ""));
+            let iterations = match count {
+                "" => 20_000,
+                v => v.parse().ok().filter(|v| *v > 0)?,
+            };
+            let coarse = match base {
+                "dnn" => None,
+                "dnn-c2f" => Some(dnn::Coarse {
+                    factor: 0,
+                    iterations: iterations * 95 / 100,
+                }),
+                _ => return None,
             };
             Some(Box::new(dnn::Dnn {
                 iterations,
+                coarse,
                 progress: Some(progress.unwrap_or_else(|| {
                     std::sync::Arc::new(|it, n, loss| {
                         if it % 1000 == 0 || it == n {

@@ -104,7 +104,8 @@ pub struct Dnn {
 /// The coarse phase of coarse-to-fine training.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Coarse {
-    /// Subsampling factor (2 or more).
+    /// Subsampling factor (2 or more; 0: automatic, a coarse grid about 64 cells
+    /// across, none below 96 cells).
     pub factor: usize,
     /// Iterations on the coarse grid (part of `Dnn::iterations`).
     pub iterations: usize,
@@ -330,8 +331,12 @@ impl Dnn {
             it: 0,
             t0: Instant::now(),
         };
-        if let Some(c) = self.coarse.filter(|c| c.factor >= 2 && c.iterations > 0) {
-            let (nx, ny, f) = (p.nx, p.ny, c.factor);
+        let factor = |c: &Coarse| match c.factor {
+            0 => (p.nx.max(p.ny) as f64 / 64.0).round() as usize,
+            f => f,
+        };
+        if let Some(c) = self.coarse.filter(|c| factor(c) >= 2 && c.iterations > 0) {
+            let (nx, ny, f) = (p.nx, p.ny, factor(&c));
             let (cx, cy) = ((nx - 1) / f + 1, (ny - 1) / f + 1);
             let pick = |k: usize| (k / cx) * f * nx + (k % cx) * f;
             let slope: Vec<f64> = (0..cx * cy).map(|k| p.slope[pick(k)]).collect();
@@ -457,7 +462,11 @@ impl Dnn {
 
 impl HeightSolver for Dnn {
     fn name(&self) -> String {
-        "dnn".into()
+        if self.coarse.is_some() {
+            "dnn-c2f".into()
+        } else {
+            "dnn".into()
+        }
     }
 
     fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
