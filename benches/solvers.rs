@@ -7,7 +7,8 @@
 //! it the DNN's training); `-- numerical`, `-- dnn`, `-- stress`, `-- e2e` run one.
 //! Writes `bench/solvers.csv` (numerical), `bench/dnn.csv` (DNN training curves),
 //! `bench/stress.csv`, and the plot `bench/solvers.svg` from whichever CSVs exist.
-//! `DNN_ITERS=64:20000,128:5000,256:2000` sets the DNN's iterations per grid size.
+//! `DNN_ITERS=64:20000,128:5000,256:2000` sets the DNN's iterations per grid size;
+//! `RUST_LOG=debug cargo bench --bench solvers -- e2e` logs the stage times.
 
 #[path = "solvers/dnn.rs"]
 mod dnn;
@@ -35,6 +36,8 @@ pub fn time_best<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 fn main() {
+    // `RUST_LOG=debug` shows the stage times of the end-to-end section.
+    env_logger::init();
     std::fs::create_dir_all("bench").ok();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let all = !["numerical", "dnn", "stress", "e2e"]
@@ -62,7 +65,7 @@ fn main() {
 /// observed convergence order.
 fn numerical() {
     let solvers = [
-        "fsm1", "fmm1", "fmm2", "fmm3", "msfm2", "fmm2dc1", "fmm2dc2",
+        "fsm1", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fmm2dc1", "fmm2dc2",
     ];
     let mut csv = String::from("solver,n,alpha0_deg,max_err_pct,rms_err_pct,time_ms\n");
     let mut rows: Vec<(String, usize, f64)> = Vec::new();
@@ -73,7 +76,7 @@ fn numerical() {
         for &a0 in alphas {
             let c = paper_trig(n, a0);
             for name in solvers {
-                if n == 4096 && matches!(name, "fmm3" | "msfm2" | "fmm2dc2") {
+                if n == 4096 && matches!(name, "fmm3" | "msfm1" | "msfm2" | "msfm3" | "fmm2dc2") {
                     continue;
                 }
                 let s = by_name(name).unwrap();

@@ -9,7 +9,9 @@ use oneshot_brdf::solver::cases::{Case, NoisePattern, cone, paper_trig, pyramid}
 use oneshot_brdf::solver::fmm::{FastMarching, Stencil};
 use oneshot_brdf::solver::{HeightSolver, Problem, by_name};
 
-const SOLVERS: [&str; 6] = ["fsm1", "fmm1", "fmm2", "fmm3", "msfm2", "fmm2dc1"];
+const SOLVERS: [&str; 9] = [
+    "fsm1", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fmm2dc1", "fmm2dc2",
+];
 
 fn solve(name: &str, c: &Case, slope: &[f64]) -> Vec<f64> {
     by_name(name)
@@ -32,7 +34,8 @@ pub fn run() {
             "\n{title}\n\n| parameter | {} |{extra}",
             SOLVERS.join(" | ")
         );
-        println!("|---|{}", "---|".repeat(SOLVERS.len()));
+        let cols = SOLVERS.len() + usize::from(!extra.is_empty());
+        println!("|---|{}", "---|".repeat(cols));
     };
 
     head(
