@@ -187,7 +187,7 @@ impl ReconstructJob {
         let hook = self.solver_progress.as_ref().map(|h| h.0.clone());
         let solver = by_name_with_progress(name, hook).ok_or_else(|| {
             ReconstructError::Usage(format!(
-                "unknown solver {:?}; choose one of {}",
+                "unknown solver {:?}; choose auto, {}, dnn, dnn:N or dnn-c2f[:N] (N iterations > 0)",
                 self.solver,
                 crate::solver::SOLVER_NAMES.join(", ")
             ))
