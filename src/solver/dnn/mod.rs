@@ -99,6 +99,9 @@ pub struct Dnn {
     /// so what it learns on the coarse grid carries over. `None`: the paper's plain
     /// training on the full grid.
     pub coarse: Option<Coarse>,
+    /// Refuse problems whose training would need more memory than this (activations
+    /// of every cell are kept for back-propagation), MiB.
+    pub max_memory_mib: u64,
 }
 
 /// The coarse phase of coarse-to-fine training.
@@ -142,6 +145,7 @@ impl Default for Dnn {
             checkpoints: None,
             backend: Backend::Native,
             coarse: None,
+            max_memory_mib: 4096,
         }
     }
 }
@@ -176,6 +180,18 @@ struct Trainer {
     adam: mlp::Adam<f32>,
     it: usize,
     t0: Instant,
+}
+
+/// Bytes the native training of `s` holds: per cell the hidden activations, two
+/// scratch layers, the inputs and four per-cell vectors (f32), the setup (f64), and one
+/// gradient per chunk of samples.
+fn training_bytes(s: &Setup) -> u64 {
+    let n = (s.nx * s.ny) as u64;
+    let hidden: usize = s.sizes[1..s.sizes.len() - 1].iter().sum();
+    let widest = *s.sizes.iter().max().unwrap_or(&1) as u64;
+    let params: usize = s.sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
+    let per_cell = 4 * (hidden as u64 + 2 * widest + 2 + 4) + 8 * 4;
+    n * per_cell + n.div_ceil(512) * params as u64 * 4
 }
 
 /// h = H·sigmoid(z) per cell.
@@ -472,6 +488,13 @@ impl HeightSolver for Dnn {
     fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
         let t0 = Instant::now();
         let s = self.setup(p)?;
+        let need_mib = training_bytes(&s) >> 20;
+        if need_mib > self.max_memory_mib {
+            return Err(SolverError::Backend(format!(
+                "training on this {}×{} feature would need ~{need_mib} MiB (limit {} MiB): use a numerical solver (fmm2dc1, fmm2) or crop the image",
+                p.nx, p.ny, self.max_memory_mib
+            )));
+        }
         let (h, iterations, loss, termination) = match self.backend {
             Backend::Native => self.train_native(p, &s)?,
             #[cfg(feature = "candle")]
@@ -559,6 +582,17 @@ mod tests {
             eb * 100.0
         );
         assert!(eb < 1.5 * ea, "coarse-to-fine {eb}, plain {ea}");
+    }
+
+    #[test]
+    fn a_feature_too_large_for_the_memory_limit_is_refused() {
+        let c = paper_trig(64, 1.0);
+        let d = Dnn {
+            max_memory_mib: 1,
+            ..Default::default()
+        };
+        let e = d.solve(&c.problem()).unwrap_err().to_string();
+        assert!(e.contains("MiB") && e.contains("64×64"), "{e}");
     }
 
     #[test]
