@@ -216,54 +216,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     // more than 180° at a slope discontinuity (a droplet's rim) takes a wrong branch,
     // which shows as an impossible u < 0 inside; then the growth is redone with the
     // interior patches where the hue starts (the droplet's flat top) as extra seeds.
-    let grow = |u: &mut Vec<f32>| {
-        // A bucket queue keyed by the hue step in whole degrees (smallest first): O(1)
-        // per pixel; within a bucket, last in first out.
-        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); 181];
-        let mut lowest = 181usize;
-        let push = |k: usize, u: &[f32], buckets: &mut Vec<Vec<u32>>, lowest: &mut usize| {
-            for q in neighbours4(k, nx, ny) {
-                if u[q].is_nan() && wv[q].is_finite() && in_box[q] {
-                    let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
-                    let b = (step.round() as usize).min(180);
-                    buckets[b].push(q as u32);
-                    *lowest = (*lowest).min(b);
-                }
-            }
-        };
-        // Only pixels in a box can border a pixel still to unwrap.
-        for &b in &boxes {
-            for k in box_pixels(b, nx) {
-                if !u[k].is_nan()
-                    && neighbours4(k, nx, ny)
-                        .any(|q| u[q].is_nan() && wv[q].is_finite() && in_box[q])
-                {
-                    push(k, u, &mut buckets, &mut lowest);
-                }
-            }
-        }
-        while lowest <= 180 {
-            let Some(k) = buckets[lowest].pop() else {
-                lowest += 1;
-                continue;
-            };
-            let k = k as usize;
-            if !u[k].is_nan() {
-                continue;
-            }
-            let (mut sum, mut cnt) = (0.0f64, 0);
-            for q in neighbours4(k, nx, ny) {
-                if u[q].is_finite() {
-                    sum += u[q] as f64;
-                    cnt += 1;
-                }
-            }
-            let w = wv[k] as f64;
-            let mean = sum / cnt.max(1) as f64;
-            u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
-            push(k, u, &mut buckets, &mut lowest);
-        }
-    };
+    let grow = |u: &mut Vec<f32>| grow_groups(u, &wv, &boxes, nx, ny);
     let seeds_only = if interior.is_empty() {
         None
     } else {
@@ -332,5 +285,132 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     AngleMap {
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
         invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),
+    }
+}
+
+/// Quality-guided growth of `u` (NaN: still to unwrap) over the features' boxes: boxes
+/// that overlap or touch form a group; groups share no pixel and no edge, so each grows
+/// on its own window, in parallel, with the same result as one growth over all boxes
+/// (each group's sequence of pops is the same either way). Past 2 000 boxes they are
+/// one group (the grouping is quadratic in the box count).
+fn grow_groups(u: &mut [f32], wv: &[f32], boxes: &[[usize; 4]], nx: usize, ny: usize) {
+    let nb = boxes.len();
+    let mut parent: Vec<usize> = (0..nb).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    if nb <= 2000 {
+        for a in 0..nb {
+            for b in a + 1..nb {
+                let (p, q) = (boxes[a], boxes[b]);
+                if p[0] <= q[2] + 1 && q[0] <= p[2] + 1 && p[1] <= q[3] + 1 && q[1] <= p[3] + 1 {
+                    let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+                    parent[ra.max(rb)] = ra.min(rb);
+                }
+            }
+        }
+    } else {
+        parent.iter_mut().for_each(|p| *p = 0);
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut slot = vec![usize::MAX; nb];
+    for i in 0..nb {
+        let r = root(&mut parent, i);
+        if slot[r] == usize::MAX {
+            slot[r] = groups.len();
+            groups.push(Vec::new());
+        }
+        groups[slot[r]].push(i);
+    }
+    let u_in: &[f32] = u;
+    let grown: Vec<([usize; 4], Vec<f32>, Vec<bool>)> = groups
+        .par_iter()
+        .map(|g| {
+            let win = g.iter().fold([nx, ny, 0, 0], |w, &i| {
+                let b = boxes[i];
+                [
+                    w[0].min(b[0]),
+                    w[1].min(b[1]),
+                    w[2].max(b[2]),
+                    w[3].max(b[3]),
+                ]
+            });
+            let (w, h) = (win[2] - win[0] + 1, win[3] - win[1] + 1);
+            let at = |x: usize, y: usize| (win[1] + y) * nx + win[0] + x;
+            let mut lu: Vec<f32> = (0..w * h).map(|k| u_in[at(k % w, k / w)]).collect();
+            let lw: Vec<f32> = (0..w * h).map(|k| wv[at(k % w, k / w)]).collect();
+            let local: Vec<[usize; 4]> = g
+                .iter()
+                .map(|&i| {
+                    let b = boxes[i];
+                    [b[0] - win[0], b[1] - win[1], b[2] - win[0], b[3] - win[1]]
+                })
+                .collect();
+            let lin = box_mask(&local, w, h);
+            grow(&mut lu, &lw, &lin, &local, w, h);
+            (win, lu, lin)
+        })
+        .collect();
+    for (win, lu, lin) in grown {
+        let w = win[2] - win[0] + 1;
+        for (k, v) in lu.into_iter().enumerate() {
+            if lin[k] {
+                u[(win[1] + k / w) * nx + win[0] + k % w] = v;
+            }
+        }
+    }
+}
+
+/// The growth on one window: a bucket queue keyed by the hue step in whole degrees
+/// (smallest first), O(1) per pixel, last in first out within a bucket; each pixel
+/// takes the branch `w + 360k` nearest to the mean of its unwrapped 4-neighbours. Only
+/// pixels inside `in_box` grow.
+fn grow(u: &mut [f32], wv: &[f32], in_box: &[bool], boxes: &[[usize; 4]], nx: usize, ny: usize) {
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); 181];
+    let mut lowest = 181usize;
+    let push = |k: usize, u: &[f32], buckets: &mut Vec<Vec<u32>>, lowest: &mut usize| {
+        for q in neighbours4(k, nx, ny) {
+            if u[q].is_nan() && wv[q].is_finite() && in_box[q] {
+                let step = crate::hue::unwrap_delta_deg(wv[k] as f64, wv[q] as f64).abs();
+                let b = (step.round() as usize).min(180);
+                buckets[b].push(q as u32);
+                *lowest = (*lowest).min(b);
+            }
+        }
+    };
+    // Only pixels in a box can border a pixel still to unwrap.
+    for &b in boxes {
+        for k in box_pixels(b, nx) {
+            if !u[k].is_nan()
+                && neighbours4(k, nx, ny).any(|q| u[q].is_nan() && wv[q].is_finite() && in_box[q])
+            {
+                push(k, u, &mut buckets, &mut lowest);
+            }
+        }
+    }
+    while lowest <= 180 {
+        let Some(k) = buckets[lowest].pop() else {
+            lowest += 1;
+            continue;
+        };
+        let k = k as usize;
+        if !u[k].is_nan() {
+            continue;
+        }
+        let (mut sum, mut cnt) = (0.0f64, 0);
+        for q in neighbours4(k, nx, ny) {
+            if u[q].is_finite() {
+                sum += u[q] as f64;
+                cnt += 1;
+            }
+        }
+        let w = wv[k] as f64;
+        let mean = sum / cnt.max(1) as f64;
+        u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
+        push(k, u, &mut buckets, &mut lowest);
     }
 }
