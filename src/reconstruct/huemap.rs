@@ -414,3 +414,56 @@ fn grow(u: &mut [f32], wv: &[f32], in_box: &[bool], boxes: &[[usize; 4]], nx: us
         push(k, u, &mut buckets, &mut lowest);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Growing groups of boxes in parallel gives bit-for-bit the growth over all boxes
+    /// at once: three hue-descent cones (wrapping several times), two of whose boxes
+    /// touch (one group) and one apart.
+    #[test]
+    fn grouped_growth_equals_one_growth_over_all_boxes() {
+        let (nx, ny) = (160, 90);
+        let disks = [(30.0, 40.0, 22.0), (75.0, 40.0, 22.0), (130.0, 45.0, 25.0)];
+        let mut wv = vec![0f32; nx * ny];
+        let mut boxes = Vec::new();
+        for &(cx, cy, r) in &disks {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
+                    if d < r {
+                        // u rises by 60° per pixel towards the centre, wrapped.
+                        wv[y * nx + x] = ((60.0 * (r - d)) % 360.0) as f32;
+                    }
+                }
+            }
+            let b = [
+                (cx - r).floor() as usize - 1,
+                (cy - r).floor() as usize - 1,
+                (cx + r).ceil() as usize + 1,
+                (cy + r).ceil() as usize + 1,
+            ];
+            boxes.push(b);
+        }
+        // Seeds: each box's rim (dead zone, u = 0).
+        let mut u = vec![f32::NAN; nx * ny];
+        for &b in &boxes {
+            for k in box_pixels(b, nx) {
+                let (x, y) = (k % nx, k / nx);
+                if x == b[0] || x == b[2] || y == b[1] || y == b[3] {
+                    u[k] = 0.0;
+                }
+            }
+        }
+        let in_box = box_mask(&boxes, nx, ny);
+        let mut once = u.clone();
+        grow(&mut once, &wv, &in_box, &boxes, nx, ny);
+        let mut grouped = u;
+        grow_groups(&mut grouped, &wv, &boxes, nx, ny);
+        assert!(once.iter().filter(|v| v.is_finite()).count() > 3000);
+        for (a, b) in once.iter().zip(&grouped) {
+            assert!(a.to_bits() == b.to_bits(), "{a} vs {b}");
+        }
+    }
+}
