@@ -35,7 +35,7 @@ use std::process::ExitCode;
 #[command(version, about, long_about, verbatim_doc_comment)]
 struct Args {
     /// RGB image(s) (8/16-bit PNG or TIFF) or folders of them. With more than one image
-    /// (or a folder) the batch mode writes OUT/<nnnnn-name>/ per image and
+    /// (or a folder) the batch mode writes OUT/NNNNN-NAME/ per image and
     /// OUT/summary.csv, and continues past bad images (exit code 2 at the end).
     #[arg(
         value_name = "IMAGE",
@@ -69,7 +69,7 @@ struct Args {
     /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fsm1, msfm1-2, and
     /// the unstable third-order fmm3 and msfm3 (comparison only); dnn, the paper's
     /// network (20 000 Adam iterations, minutes per feature, a progress bar shows the
-    /// loss) or dnn:N (N iterations); dnn-c2f[:N], the same network trained 95 % of
+    /// loss) or dnn:N (N iterations); dnn-c2f or dnn-c2f:N, the same network trained 95 % of
     /// the iterations on a grid about 64 cells across first (several times faster).
     #[arg(long, default_value = oneshot_brdf::solver::DEFAULT_SOLVER)]
     solver: String,
