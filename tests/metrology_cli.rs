@@ -3,36 +3,18 @@
 //! summary; batch inspection that continues past a bad image. (Independent readers are
 //! checked by `bench/verify_exports.py`, outside CI.)
 
+mod common;
+
+use common::{reconstruct_image, root};
 use oneshot_brdf::imageio::read_f32_tiff;
 use oneshot_brdf::metrology::export::{read_gsf, read_x3p};
-use std::path::PathBuf;
-use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn reconstruct(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_reconstruct"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
 
 #[test]
 fn exports_iso_parameters_and_profile() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    let fit = root().join("calib-data/calibration/fit.json");
     let img = root().join("calib-data/samples/convex-37um.png");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        img.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
+    let o = reconstruct_image(&img, &out, &["--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
     let peak = h.data().iter().fold(0.0f32, |m, v| m.max(*v)) as f64;
@@ -67,17 +49,11 @@ fn exports_iso_parameters_and_profile() {
     );
     assert!(out.join("profile.svg").exists());
     let out2 = dir.path().join("p");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        img.to_str().unwrap(),
-        "-o",
-        out2.to_str().unwrap(),
-        "--profile",
-        "0,0:799,639",
-        "--no-gsf",
-        "--no-x3p",
-    ]);
+    let o = reconstruct_image(
+        &img,
+        &out2,
+        &["--profile", "0,0:799,639", "--no-gsf", "--no-x3p"],
+    );
     assert!(o.status.success());
     assert!(!out2.join("height.gsf").exists() && !out2.join("height.x3p").exists());
     assert_eq!(
@@ -104,16 +80,7 @@ fn a_batch_continues_past_a_bad_image() {
     }
     std::fs::write(input.join("broken.png"), b"not a png").unwrap();
     let out = dir.path().join("out");
-    let fit = root().join("calib-data/calibration/fit.json");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        input.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--dent",
-        "655,427",
-    ]);
+    let o = reconstruct_image(&input, &out, &["--dent", "655,427"]);
     assert_eq!(
         o.status.code(),
         Some(2),

@@ -2,30 +2,12 @@
 //! fields, the full image pipeline through the shipped calibration, stress cases and bad
 //! input. Fixtures are rendered by the `simulate` binary or written by the tests.
 
+mod common;
+
+use common::{reconstruct, reconstruct_image, root, simulate};
 use oneshot_brdf::grid::Grid;
 use oneshot_brdf::imageio::{read_f32_tiff, write_f32_tiff};
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn reconstruct(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_reconstruct"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
-
-fn simulate(scene: &str, out: &Path, extra: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_simulate"))
-        .args(["--scene", scene, "-o", out.to_str().unwrap()])
-        .args(extra)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
+use std::path::Path;
 
 fn scene_file(dir: &Path, name: &str, json: &str) -> String {
     let p = dir.join(name);
@@ -99,15 +81,7 @@ fn full_pipeline_on_a_37um_convex_feature_is_within_one_percent() {
         &[],
     );
     let out = dir.path().join("r");
-    let fit = root().join("calib-data/calibration/fit.json");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        sim.join("image.png").to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
+    let o = reconstruct_image(&sim.join("image.png"), &out, &["--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (e, nan) = error(&sim.join("height_um.tiff"), &out.join("height.tiff"));
     eprintln!(
@@ -145,18 +119,12 @@ fn several_features_and_a_dent() {
         &[],
     );
     let out = dir.path().join("r");
-    let fit = root().join("calib-data/calibration/fit.json");
     // The dent is centred at (1200, 600) µm from the centre of an 800×600 frame of 4.7 µm.
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        sim.join("image.png").to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--dent",
-        "655,427",
-        "--json",
-    ]);
+    let o = reconstruct_image(
+        &sim.join("image.png"),
+        &out,
+        &["--dent", "655,427", "--json"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["features"].as_array().unwrap().len(), 4);
@@ -188,15 +156,7 @@ fn a_flat_image_gives_a_zero_height_map() {
     let sim = dir.path().join("s");
     simulate(&scene, &sim, &[]);
     let out = dir.path().join("r");
-    let fit = root().join("calib-data/calibration/fit.json");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        sim.join("image.png").to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
+    let o = reconstruct_image(&sim.join("image.png"), &out, &["--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["features"].as_array().unwrap().len(), 0);
@@ -213,17 +173,8 @@ fn a_flat_image_gives_a_zero_height_map() {
 fn inclination_only_skips_the_height() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r");
-    let fit = root().join("calib-data/calibration/fit.json");
     let img = root().join("calib-data/samples/convex-37um.png");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        img.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--inclination-only",
-        "--json",
-    ]);
+    let o = reconstruct_image(&img, &out, &["--inclination-only", "--json"]);
     assert!(o.status.success());
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(s["solver"].is_null() && s["timings"]["height_s"].as_f64().unwrap() == 0.0);
@@ -299,16 +250,8 @@ fn noise_masked_pixels_and_angles_beyond_the_filter_never_give_nan_in_valid_pixe
     );
     let sim2 = dir.path().join("steep");
     simulate(&scene, &sim2, &[]);
-    let fit = root().join("calib-data/calibration/fit.json");
     let out = dir.path().join("steep-r");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        sim2.join("image.png").to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
+    let o = reconstruct_image(&sim2.join("image.png"), &out, &["--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let invalid: u64 = s["invalid_px"]
@@ -430,14 +373,7 @@ fn features_with_overlapping_boxes_unwrap_and_solve_independently() {
     let sim = dir.path().join("s");
     simulate(&scene, &sim, &[]);
     let out = dir.path().join("r");
-    let fit = root().join("calib-data/calibration/fit.json");
-    let o = reconstruct(&[
-        "--calib",
-        fit.to_str().unwrap(),
-        sim.join("image.png").to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let o = reconstruct_image(&sim.join("image.png"), &out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The inclination map must follow the truth everywhere (the old bug showed a whole
     // hue ring wrong by one wrap, i.e. ~0.5°). Heights are not compared: between these
