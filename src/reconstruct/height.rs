@@ -165,7 +165,7 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
     let (nx, ny, pix_um) = (theta_deg.nx(), theta_deg.ny(), theta_deg.pixel_um());
     let mut t = std::time::Instant::now();
     let (bg, label, comps) = segment(theta_deg, p.flat_theta_deg);
-    crate::reconstruct::huemap::lap(&mut t, "segmentation");
+    crate::reconstruct::lap(&mut t, "segmentation");
     let background_px = bg.par_iter().filter(|b| **b).count();
     if background_px == 0 && !comps.is_empty() {
         return Err(HeightError::NoBackground {
@@ -191,7 +191,7 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
         .enumerate()
         .map(|(i, pix)| solve_feature(theta_deg, &bg, &label, i + 1, pix, p))
         .collect();
-    crate::reconstruct::huemap::lap(&mut t, "feature solves");
+    crate::reconstruct::lap(&mut t, "feature solves");
     let mut height = Grid::filled(nx, ny, pix_um, 0.0f64);
     let mut features = Vec::with_capacity(results.len());
     for r in results {

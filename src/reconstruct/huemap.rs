@@ -14,6 +14,7 @@
 use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
+use crate::reconstruct::lap;
 use crate::reconstruct::regions::{
     box_mask, box_pixels, clusters8, flood_from_outside, grown, neighbours4,
 };
@@ -71,12 +72,6 @@ pub struct AngleMap {
     pub theta_deg: Grid<f64>,
     /// Reason per pixel.
     pub invalid: Grid<Invalid>,
-}
-
-/// Logs (debug) the time since `t` for one stage and restarts `t`.
-pub(crate) fn lap(t: &mut std::time::Instant, stage: &str) {
-    log::debug!("{stage}: {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
-    *t = std::time::Instant::now();
 }
 
 /// Computes θ for every pixel.

@@ -14,3 +14,10 @@ pub mod input;
 pub mod job;
 pub mod output;
 pub mod regions;
+
+/// Logs (debug level) the time since `t` for one stage of the pipeline and restarts
+/// `t`; `RUST_LOG=debug` shows them.
+pub(crate) fn lap(t: &mut std::time::Instant, stage: &str) {
+    log::debug!("{stage}: {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
+    *t = std::time::Instant::now();
+}

@@ -67,7 +67,9 @@ impl Dnn {
                 cells: &cells,
             };
             let full_scale = (nx.max(ny) - 1) as f64 / 2.0;
-            if cx >= 3 && cy >= 3 && cp.validate().is_ok() && cells.contains(&Cell::Reference) {
+            // A subsample of a validated problem is valid once it keeps a reference
+            // cell (setup validates it again).
+            if cx >= 3 && cy >= 3 && cells.contains(&Cell::Reference) {
                 let cs = self.setup_scaled(&cp, f, Some(full_scale), Some(s.h_bound))?;
                 let until = c.iterations.min(self.iterations);
                 self.phase(&cs, &mut t, until, false)?;
