@@ -1,0 +1,45 @@
+//! Helpers shared by the integration tests that run the real binaries: the crate root,
+//! the `reconstruct` and `simulate` runners, and `reconstruct` on an image with the
+//! shipped calibration.
+#![allow(dead_code)] // each test crate uses its own subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The crate root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Runs `reconstruct` with `args`.
+pub fn reconstruct(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_reconstruct"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+/// `reconstruct --calib calib-data/calibration/fit.json IMAGE -o OUT EXTRA…`.
+pub fn reconstruct_image(image: &Path, out: &Path, extra: &[&str]) -> Output {
+    let fit = root().join("calib-data/calibration/fit.json");
+    let mut args = vec![
+        "--calib",
+        fit.to_str().unwrap(),
+        image.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    reconstruct(&args)
+}
+
+/// Renders `scene` with the `simulate` binary into `out`; panics with its stderr on
+/// failure.
+pub fn simulate(scene: &str, out: &Path, extra: &[&str]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_simulate"))
+        .args(["--scene", scene, "-o", out.to_str().unwrap()])
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
