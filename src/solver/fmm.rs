@@ -2,7 +2,7 @@
 //! differences after Sethian 1999, SIAM Review 41, and Ahmed et al. 2011, SIAM J. Sci.
 //! Comput. 33, for the third-order stencil).
 //!
-//! Cells are accepted in increasing h from the flat reference with a binary heap. A
+//! Cells are accepted in increasing h from the flat reference with an indexed heap. A
 //! trial cell's value solves the upwind quadratic `Σ_axes (a·h − b)² = (s·f)²` where,
 //! per axis, the smaller accepted neighbour gives the one-sided difference of order 1
 //! (`a = 1, b = u₁`), 2 (`a = 3/2, b = (4u₁ − u₂)/2`) or 3
@@ -16,6 +16,7 @@
 //! diagonals.
 
 use super::heap::IndexedHeap;
+use super::march4;
 use super::{Cell, HeightSolver, Problem, Solution, SolveReport, SolverError, Termination};
 use std::time::Instant;
 
@@ -189,6 +190,28 @@ impl HeightSolver for FastMarching {
     fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
         p.validate()?;
         let t0 = Instant::now();
+        if self.stencil == Stencil::Four && self.order <= 2 {
+            let (mut u, accepted) = march4::march::<8>(p, self.order.max(1), |v| self.store(v));
+            let mut unreached = 0;
+            for (h, c) in u.iter_mut().zip(p.cells) {
+                match c {
+                    Cell::Unknown if !h.is_finite() => {
+                        *h = f64::NAN;
+                        unreached += 1;
+                    }
+                    Cell::Outside => *h = f64::NAN,
+                    _ => {}
+                }
+            }
+            return Ok(self.solution(u, accepted, unreached, t0));
+        }
+        Ok(self.solve_general(p, t0))
+    }
+}
+
+impl FastMarching {
+    /// The general march (any order, either stencil) of a validated problem.
+    fn solve_general(&self, p: &Problem, t0: Instant) -> Solution {
         let (nx, ny) = (p.nx, p.ny);
         let n = nx * ny;
         let mut u = vec![f64::INFINITY; n];
@@ -216,7 +239,7 @@ impl HeightSolver for FastMarching {
                 (-1, 1),
             ],
         };
-        let mut heap = IndexedHeap::new(n);
+        let mut heap = IndexedHeap::<8>::new(n);
         let s = p.spacing_um;
         let (ix, iy) = (nx as isize, ny as isize);
         let inside = |x: isize, y: isize| x >= 0 && y >= 0 && x < ix && y < iy;
@@ -245,7 +268,7 @@ impl HeightSolver for FastMarching {
             }
         }
         let mut accepted = 0;
-        while let Some(k) = heap.pop() {
+        while let Some(k) = heap.pop().map(|c| c.q) {
             state[k] = KNOWN;
             accepted += 1;
             let (x, y) = ((k % nx) as isize, (k / nx) as isize);
@@ -281,7 +304,11 @@ impl HeightSolver for FastMarching {
                 u[k] = f64::NAN;
             }
         }
-        Ok(Solution {
+        self.solution(u, accepted, unreached, t0)
+    }
+
+    fn solution(&self, u: Vec<f64>, accepted: usize, unreached: usize, t0: Instant) -> Solution {
+        Solution {
             height_um: u,
             report: SolveReport {
                 solver: self.name(),
@@ -291,7 +318,7 @@ impl HeightSolver for FastMarching {
                 unreached,
                 elapsed: t0.elapsed(),
             },
-        })
+        }
     }
 }
 
@@ -465,6 +492,39 @@ mod tests {
             (c.errors(&fsm.height_um).0 - e1).abs() < 1e-9,
             "fsm1 and fmm1 solve the same scheme"
         );
+    }
+
+    #[test]
+    fn the_specialised_kernel_gives_the_general_march_bit_for_bit() {
+        let mut c = paper_trig(64, 3.0);
+        // Holes and an unreachable pocket as well as the reference.
+        for k in (0..c.cells.len()).step_by(37) {
+            c.cells[k] = Cell::Outside;
+        }
+        for j in 28..34 {
+            for i in 8..14 {
+                if i == 8 || i == 13 || j == 28 || j == 33 {
+                    c.cells[j * 64 + i] = Cell::Outside;
+                }
+            }
+        }
+        for order in 1..=2 {
+            for f32_storage in [false, true] {
+                let fm = FastMarching {
+                    f32_storage,
+                    ..FastMarching::new(order, Stencil::Four)
+                };
+                let p = c.problem();
+                let fast = fm.solve(&p).unwrap();
+                let general = fm.solve_general(&p, Instant::now());
+                assert_eq!(fast.report.iterations, general.report.iterations);
+                assert_eq!(fast.report.unreached, general.report.unreached);
+                assert!(fast.report.unreached >= 16);
+                for (a, b) in fast.height_um.iter().zip(&general.height_um) {
+                    assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()));
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,107 +1,146 @@
-//! An indexed binary min-heap of cell indices with their heights stored inline, with
+//! An indexed `D`-ary min-heap of cells with their tentative heights stored inline, with
 //! decrease-key, for fast marching: every cell is in the heap at most once, so a march
-//! pops exactly the cells it accepts (no stale entries). Keys live next to the cell
-//! index, so sifting reads contiguous memory instead of chasing the height array (the
-//! indirect version spent ~40 % of a 256² march in `sift_down`).
+//! pops exactly the cells it accepts (no stale entries), and the heap also remembers
+//! which cells are final (accepted, or marked so by the caller), so a march needs no
+//! separate state or tentative-height array.
+//!
+//! Layout choices, each measured on the 256² march (BENCHMARKS.md): keys live next to
+//! the cell index, so sifting reads contiguous memory instead of chasing the height
+//! array (the indirect version spent ~40 % of the march in `sift_down`); 4 children per
+//! node instead of 2 halves the levels of a pop and made the whole march about 1.6×
+//! faster, 8 instead of 4 another few per cent.
 
-/// Not in the heap.
-const ABSENT: u32 = u32::MAX;
+/// Not in the heap and not final.
+const FAR: u32 = u32::MAX;
+/// Final: accepted, or excluded by the caller.
+const FINAL: u32 = u32::MAX - 1;
 
 #[derive(Debug, Clone, Copy)]
 struct Entry {
     key: f64,
-    cell: u32,
+    q: u32,
 }
 
-/// The heap.
+/// A popped cell and its key.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Popped {
+    /// Cell index.
+    pub q: usize,
+    /// Its key (the accepted height).
+    pub key: f64,
+}
+
+/// The heap, `D`-ary (`D` children per node; 8 by default).
 #[derive(Debug)]
-pub struct IndexedHeap {
+pub struct IndexedHeap<const D: usize = 8> {
     heap: Vec<Entry>,
     pos: Vec<u32>,
 }
 
-impl IndexedHeap {
-    /// An empty heap for `n` cells.
+impl<const D: usize> IndexedHeap<D> {
+    /// An empty heap for cells `0..n` (at most `u32::MAX - 2` of them), none final.
     pub fn new(n: usize) -> Self {
+        assert!(n < FINAL as usize, "too many cells for a u32 index");
         Self {
             heap: Vec::new(),
-            pos: vec![ABSENT; n],
+            pos: vec![FAR; n],
         }
     }
 
-    /// Inserts `k` with `key`, or lowers its key to `key` (never raises it).
+    /// Marks cell `q`, not in the heap, as final: [`Self::tentative`] gives −∞ for it.
     #[inline]
-    pub fn push_or_decrease(&mut self, k: usize, key: f64) {
-        let i = if self.pos[k] == ABSENT {
-            self.heap.push(Entry {
-                key,
-                cell: k as u32,
-            });
+    pub fn mark_final(&mut self, q: usize) {
+        debug_assert!(self.pos[q] >= FINAL);
+        self.pos[q] = FINAL;
+    }
+
+    /// The cell's tentative key: +∞ before it was pushed, its key while in the heap,
+    /// −∞ once final (popped or marked).
+    #[inline]
+    pub fn tentative(&self, q: usize) -> f64 {
+        match self.pos[q] {
+            FAR => f64::INFINITY,
+            FINAL => f64::NEG_INFINITY,
+            i => self.heap[i as usize].key,
+        }
+    }
+
+    /// Inserts `q` with `key`, or lowers its key to `key` (never raises it). `q` must
+    /// not be final.
+    #[inline]
+    pub fn push_or_decrease(&mut self, q: usize, key: f64) {
+        debug_assert!(self.pos[q] != FINAL);
+        let i = if self.pos[q] == FAR {
+            self.heap.push(Entry { key, q: q as u32 });
             self.heap.len() - 1
         } else {
-            let i = self.pos[k] as usize;
+            let i = self.pos[q] as usize;
             self.heap[i].key = key;
             i
         };
         self.sift_up(i);
     }
 
-    /// Removes and returns the cell with the smallest key.
+    /// Removes the cell with the smallest key, marks it final and returns it.
     #[inline]
-    pub fn pop(&mut self) -> Option<usize> {
-        let top = self.heap.first()?.cell;
+    pub fn pop(&mut self) -> Option<Popped> {
+        let top = *self.heap.first()?;
         let last = self.heap.pop().expect("non-empty");
-        self.pos[top as usize] = ABSENT;
+        self.pos[top.q as usize] = FINAL;
         if !self.heap.is_empty() {
-            self.heap[0] = last;
-            self.pos[last.cell as usize] = 0;
-            self.sift_down(0);
+            self.sift_down(last);
         }
-        Some(top as usize)
+        Some(Popped {
+            q: top.q as usize,
+            key: top.key,
+        })
     }
 
     #[inline]
     fn sift_up(&mut self, mut i: usize) {
         let e = self.heap[i];
         while i > 0 {
-            let parent = (i - 1) / 2;
+            let parent = (i - 1) / D;
             let p = self.heap[parent];
             if p.key <= e.key {
                 break;
             }
             self.heap[i] = p;
-            self.pos[p.cell as usize] = i as u32;
+            self.pos[p.q as usize] = i as u32;
             i = parent;
         }
         self.heap[i] = e;
-        self.pos[e.cell as usize] = i as u32;
+        self.pos[e.q as usize] = i as u32;
     }
 
+    /// Places `e` in the hole at the root and moves it down to its place.
     #[inline]
-    fn sift_down(&mut self, mut i: usize) {
+    fn sift_down(&mut self, e: Entry) {
         let n = self.heap.len();
-        let e = self.heap[i];
+        let mut i = 0;
         loop {
-            let l = 2 * i + 1;
-            if l >= n {
+            let first = D * i + 1;
+            if first >= n {
                 break;
             }
-            let r = l + 1;
-            let c = if r < n && self.heap[r].key < self.heap[l].key {
-                r
-            } else {
-                l
-            };
+            // The smallest child, without data-dependent branches.
+            let (mut c, mut ck) = (first, self.heap[first].key);
+            for j in first + 1..(first + D).min(n) {
+                let k = self.heap[j].key;
+                let less = k < ck;
+                c = if less { j } else { c };
+                ck = if less { k } else { ck };
+            }
+            if ck >= e.key {
+                break;
+            }
             let ce = self.heap[c];
-            if ce.key >= e.key {
-                break;
-            }
             self.heap[i] = ce;
-            self.pos[ce.cell as usize] = i as u32;
+            self.pos[ce.q as usize] = i as u32;
             i = c;
         }
         self.heap[i] = e;
-        self.pos[e.cell as usize] = i as u32;
+        self.pos[e.q as usize] = i as u32;
     }
 }
 
@@ -110,27 +149,42 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    fn drains_in_order<const D: usize>(
+        keys: &[f64],
+        dec: &[(usize, f64)],
+    ) -> Result<(), TestCaseError> {
+        let mut u = keys.to_vec();
+        let mut h = IndexedHeap::<D>::new(u.len() + 1);
+        h.mark_final(u.len());
+        prop_assert_eq!(h.tentative(u.len()), f64::NEG_INFINITY);
+        prop_assert_eq!(h.tentative(0), f64::INFINITY);
+        for (k, &key) in u.iter().enumerate() {
+            h.push_or_decrease(k, key);
+        }
+        for &(k, f) in dec {
+            let k = k % u.len();
+            u[k] *= f;
+            h.push_or_decrease(k, u[k]);
+            prop_assert_eq!(h.tentative(k), u[k]);
+        }
+        let mut prev = f64::NEG_INFINITY;
+        let mut count = 0;
+        while let Some(p) = h.pop() {
+            prop_assert!(u[p.q] >= prev && p.key == u[p.q]);
+            prop_assert_eq!(h.tentative(p.q), f64::NEG_INFINITY);
+            prev = u[p.q];
+            count += 1;
+        }
+        prop_assert_eq!(count, u.len());
+        Ok(())
+    }
+
     proptest! {
         #[test]
         fn pops_in_key_order_with_decreases(keys in proptest::collection::vec(0.0f64..100.0, 1..200), dec in proptest::collection::vec((0usize..200, 0.0f64..1.0), 0..100)) {
-            let mut u = keys.clone();
-            let mut h = IndexedHeap::new(u.len());
-            for (k, &key) in u.iter().enumerate() {
-                h.push_or_decrease(k, key);
-            }
-            for (k, f) in dec {
-                let k = k % u.len();
-                u[k] *= f;
-                h.push_or_decrease(k, u[k]);
-            }
-            let mut prev = f64::NEG_INFINITY;
-            let mut count = 0;
-            while let Some(k) = h.pop() {
-                prop_assert!(u[k] >= prev);
-                prev = u[k];
-                count += 1;
-            }
-            prop_assert_eq!(count, u.len());
+            drains_in_order::<2>(&keys, &dec)?;
+            drains_in_order::<4>(&keys, &dec)?;
+            drains_in_order::<8>(&keys, &dec)?;
         }
     }
 }

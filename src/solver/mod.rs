@@ -17,6 +17,7 @@ pub mod dnn;
 pub mod fmm;
 pub mod fsm;
 pub mod heap;
+mod march4;
 
 use std::time::Duration;
 

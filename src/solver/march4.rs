@@ -1,0 +1,169 @@
+//! The 4-neighbour fast-marching kernel of first and second order (Sethian 1996;
+//! second-order one-sided differences after Sethian 1999), specialised for speed: the
+//! scheme and the results are exactly those of the general [`super::fmm`] update, which
+//! this replaces for [`super::fmm::Stencil::Four`] at orders 1 and 2.
+//!
+//! What makes it fast: the grid is padded by two ghost cells on every side, so no
+//! neighbour access can leave the grid; the cell state is folded into two heights —
+//! `known` (the accepted height, +∞ while not accepted, 0 on the reference) and the
+//! heap's tentative height (−∞ once a cell can no longer change: accepted, reference,
+//! outside or ghost) — so the upwind choice and the causality tests are plain
+//! comparisons, and no state array is needed; `s·tan α` sits next to the height, so
+//! the update reads one cache line per neighbour (on large grids the march waits on
+//! memory, not arithmetic).
+//!
+//! Units: heights µm, spacing µm, slopes dimensionless.
+
+use super::heap::IndexedHeap;
+use super::{Cell, Problem};
+
+/// A padded cell: its accepted height and `s·tan α`.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    known: f64,
+    rhs: f64,
+}
+
+/// Ghost cells on each side (the second-order stencil reaches two cells).
+const PAD: usize = 2;
+
+/// One axis's upwind data: the nearer accepted height `u1` and the one beyond it `u2`
+/// (+∞ when not accepted); `u1` is +∞ when neither side is accepted.
+#[inline(always)]
+fn upwind(known: &[Slot], q: usize, d: usize) -> (f64, f64) {
+    let (plus, minus) = (known[q + d].known, known[q - d].known);
+    if plus <= minus {
+        (plus, known[q + 2 * d].known)
+    } else {
+        (minus, known[q - 2 * d].known)
+    }
+}
+
+/// The one-sided coefficients `(a, b)` of `a·h − b` along one axis at `order`.
+#[inline(always)]
+fn coeffs((u1, u2): (f64, f64), order: u8) -> (f64, f64) {
+    if order >= 2 && u2 <= u1 {
+        (1.5, (4.0 * u1 - u2) / 2.0)
+    } else {
+        (1.0, u1)
+    }
+}
+
+/// The marching update at padded cell `q`: the two-axis quadratic at the highest order
+/// available, lowering the order when it has no causal root, and the one-axis update when
+/// no two-axis root is causal (the same branches as the general update).
+#[inline(always)]
+fn update(known: &[Slot], q: usize, w: usize, order: u8) -> f64 {
+    let rhs = known[q].rhs;
+    let x = upwind(known, q, 1);
+    let y = upwind(known, q, w);
+    let one = |(a, b): (f64, f64), u1: f64| ((b + rhs) / a).max(u1);
+    match (x.0 < f64::INFINITY, y.0 < f64::INFINITY) {
+        (false, false) => f64::INFINITY,
+        (true, false) => one(coeffs(x, order), x.0),
+        (false, true) => one(coeffs(y, order), y.0),
+        (true, true) => {
+            let mut best_1d = f64::INFINITY;
+            for ord in (1..=order).rev() {
+                let (p, r) = (coeffs(x, ord), coeffs(y, ord));
+                let a = p.0 * p.0 + r.0 * r.0;
+                let b = -2.0 * (p.0 * p.1 + r.0 * r.1);
+                let c = p.1 * p.1 + r.1 * r.1 - rhs * rhs;
+                let disc = b * b - 4.0 * a * c;
+                if disc >= 0.0 {
+                    let u = (-b + disc.sqrt()) / (2.0 * a);
+                    if p.0 * u >= p.1 && r.0 * u >= r.1 {
+                        return u;
+                    }
+                }
+                if ord == order {
+                    best_1d = one(p, x.0).min(one(r, y.0));
+                }
+            }
+            best_1d
+        }
+    }
+}
+
+/// Marches `p` (already validated) at `order` 1 or 2 with a `D`-ary heap; `store` rounds
+/// each new value as the solver's storage would. Returns the heights on the problem's
+/// grid (+∞ where not reached, 0 on the reference, unspecified outside) and the number
+/// of accepted cells.
+pub(super) fn march<const D: usize>(
+    p: &Problem,
+    order: u8,
+    store: impl Fn(f64) -> f64,
+) -> (Vec<f64>, usize) {
+    let (nx, ny) = (p.nx, p.ny);
+    let w = nx + 2 * PAD;
+    let m = w * (ny + 2 * PAD);
+    let mut known = vec![
+        Slot {
+            known: f64::INFINITY,
+            rhs: 0.0
+        };
+        m
+    ];
+    // The heap holds the tentative heights and knows which cells are final: ghosts,
+    // reference and outside cells from the start, accepted cells as they are popped.
+    let mut heap = IndexedHeap::<D>::new(m);
+    for q in (0..PAD * w).chain(m - PAD * w..m) {
+        heap.mark_final(q);
+    }
+    for j in 0..ny {
+        let row = (j + PAD) * w;
+        for q in (row..row + PAD).chain(row + PAD + nx..row + w) {
+            heap.mark_final(q);
+        }
+        for (i, c) in p.cells[j * nx..(j + 1) * nx].iter().enumerate() {
+            match c {
+                Cell::Reference => {
+                    known[row + PAD + i].known = 0.0;
+                    heap.mark_final(row + PAD + i);
+                }
+                Cell::Outside => heap.mark_final(row + PAD + i),
+                Cell::Unknown => known[row + PAD + i].rhs = p.spacing_um * p.slope[j * nx + i],
+            }
+        }
+    }
+    // Seed: unknown cells next to the reference, in row-major order.
+    for j in 0..ny {
+        let row = (j + PAD) * w + PAD;
+        for i in 0..nx {
+            let q = row + i;
+            if heap.tentative(q) == f64::NEG_INFINITY {
+                continue;
+            }
+            let near = known[q - 1]
+                .known
+                .min(known[q + 1].known)
+                .min(known[q - w].known)
+                .min(known[q + w].known);
+            if near < f64::INFINITY {
+                let v = store(update(&known, q, w, order));
+                heap.push_or_decrease(q, v);
+            }
+        }
+    }
+    let mut accepted = 0;
+    while let Some(c) = heap.pop() {
+        known[c.q].known = c.key;
+        accepted += 1;
+        for r in [c.q + 1, c.q - 1, c.q + w, c.q - w] {
+            let t = heap.tentative(r);
+            if t == f64::NEG_INFINITY {
+                continue;
+            }
+            let v = store(update(&known, r, w, order));
+            if v < t {
+                heap.push_or_decrease(r, v);
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(nx * ny);
+    for j in 0..ny {
+        let row = (j + PAD) * w + PAD;
+        out.extend(known[row..row + nx].iter().map(|c| c.known));
+    }
+    (out, accepted)
+}
