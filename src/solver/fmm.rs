@@ -191,18 +191,8 @@ impl HeightSolver for FastMarching {
         p.validate()?;
         let t0 = Instant::now();
         if self.stencil == Stencil::Four && self.order <= 2 {
-            let (mut u, accepted) = march4::march::<8>(p, self.order.max(1), |v| self.store(v));
-            let mut unreached = 0;
-            for (h, c) in u.iter_mut().zip(p.cells) {
-                match c {
-                    Cell::Unknown if !h.is_finite() => {
-                        *h = f64::NAN;
-                        unreached += 1;
-                    }
-                    Cell::Outside => *h = f64::NAN,
-                    _ => {}
-                }
-            }
+            let (u, accepted, unreached) =
+                march4::march::<8>(p, self.order.max(1), |v| self.store(v));
             return Ok(self.solution(u, accepted, unreached, t0));
         }
         Ok(self.solve_general(p, t0))
@@ -524,6 +514,43 @@ mod tests {
                     assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()));
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_parallel_set_up_of_a_large_grid_changes_nothing() {
+        // 1030 × 1020 cells: past the kernel's parallel threshold; not square, so a
+        // row/column mix-up would show.
+        let (nx, ny) = (1030, 1020);
+        let mut cells = vec![Cell::Unknown; nx * ny];
+        let mut slope = vec![0.0; nx * ny];
+        for j in 0..ny {
+            for i in 0..nx {
+                let k = j * nx + i;
+                let (x, y) = (i as f64 - 500.0, j as f64 - 480.0);
+                let r = x.hypot(y);
+                if r > 450.0 {
+                    cells[k] = Cell::Reference;
+                } else if k % 101 == 0 {
+                    cells[k] = Cell::Outside;
+                }
+                slope[k] = 0.02 * (1.0 + (0.01 * r).sin().abs());
+            }
+        }
+        let p = Problem {
+            nx,
+            ny,
+            spacing_um: 4.7,
+            slope: &slope,
+            cells: &cells,
+        };
+        let fm = FastMarching::new(2, Stencil::Four);
+        let fast = fm.solve(&p).unwrap();
+        let general = fm.solve_general(&p, Instant::now());
+        assert_eq!(fast.report.iterations, general.report.iterations);
+        assert_eq!(fast.report.unreached, general.report.unreached);
+        for (a, b) in fast.height_um.iter().zip(&general.height_um) {
+            assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()));
         }
     }
 

@@ -47,6 +47,25 @@ impl<const D: usize> IndexedHeap<D> {
         }
     }
 
+    /// An empty heap for cells `0..is_final.len()`, those flagged final; the table is
+    /// built in parallel when `par`.
+    pub fn with_final(is_final: &[bool], par: bool) -> Self {
+        use rayon::prelude::*;
+        assert!(
+            is_final.len() < FINAL as usize,
+            "too many cells for a u32 index"
+        );
+        let code = |&f: &bool| if f { FINAL } else { FAR };
+        Self {
+            heap: Vec::new(),
+            pos: if par {
+                is_final.par_iter().map(code).collect()
+            } else {
+                is_final.iter().map(code).collect()
+            },
+        }
+    }
+
     /// Marks cell `q`, not in the heap, as final: [`Self::tentative`] gives −∞ for it.
     #[inline]
     pub fn mark_final(&mut self, q: usize) {

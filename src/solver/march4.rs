@@ -10,12 +10,15 @@
 //! outside or ghost) — so the upwind choice and the causality tests are plain
 //! comparisons, and no state array is needed; `s·tan α` sits next to the height, so
 //! the update reads one cache line per neighbour (on large grids the march waits on
-//! memory, not arithmetic).
+//! memory, not arithmetic). On grids of a million cells or more the set-up, the seeding
+//! and the copy-out run on all of rayon's threads (same result; the march itself is one
+//! sequential loop).
 //!
 //! Units: heights µm, spacing µm, slopes dimensionless.
 
 use super::heap::IndexedHeap;
 use super::{Cell, Problem};
+use rayon::prelude::*;
 
 /// A padded cell: its accepted height and `s·tan α`.
 #[derive(Debug, Clone, Copy)]
@@ -85,65 +88,103 @@ fn update(known: &[Slot], q: usize, w: usize, order: u8) -> f64 {
     }
 }
 
+/// Grids with at least this many cells are set up, seeded and copied out on all of
+/// rayon's threads; smaller ones on the calling thread alone (the march itself is
+/// always one sequential loop).
+const PAR_MIN_CELLS: usize = 1 << 20;
+
+/// Runs `f(row index, row)` over the rows of `buf` (`w` wide), in parallel or not.
+fn for_rows<T: Send, R: Send + std::iter::Sum>(
+    buf: &mut [T],
+    w: usize,
+    par: bool,
+    f: impl Fn(usize, &mut [T]) -> R + Sync + Send,
+) -> R {
+    if par {
+        buf.par_chunks_mut(w)
+            .enumerate()
+            .map(|(j, r)| f(j, r))
+            .sum()
+    } else {
+        buf.chunks_mut(w).enumerate().map(|(j, r)| f(j, r)).sum()
+    }
+}
+
+/// A vector of `m` copies of `x`, filled (and its pages first touched) in parallel or not.
+fn filled<T: Copy + Send + Sync>(m: usize, x: T, par: bool) -> Vec<T> {
+    if par {
+        (0..m).into_par_iter().map(|_| x).collect()
+    } else {
+        vec![x; m]
+    }
+}
+
 /// Marches `p` (already validated) at `order` 1 or 2 with a `D`-ary heap; `store` rounds
 /// each new value as the solver's storage would. Returns the heights on the problem's
-/// grid (+∞ where not reached, 0 on the reference, unspecified outside) and the number
-/// of accepted cells.
+/// grid (NaN where not reached or outside, 0 on the reference), the number of accepted
+/// cells and the number of unknown cells not reached.
 pub(super) fn march<const D: usize>(
     p: &Problem,
     order: u8,
-    store: impl Fn(f64) -> f64,
-) -> (Vec<f64>, usize) {
+    store: impl Fn(f64) -> f64 + Sync,
+) -> (Vec<f64>, usize, usize) {
     let (nx, ny) = (p.nx, p.ny);
     let w = nx + 2 * PAD;
     let m = w * (ny + 2 * PAD);
-    let mut known = vec![
-        Slot {
-            known: f64::INFINITY,
-            rhs: 0.0
-        };
-        m
-    ];
+    let par = m >= PAR_MIN_CELLS;
+    // Final cells (ghost, reference, outside) carry rhs = −1 until the heap knows them.
+    let ghost = Slot {
+        known: f64::INFINITY,
+        rhs: -1.0,
+    };
+    let mut known = filled(m, ghost, par);
+    for_rows(&mut known, w, par, |jj, row| {
+        if (PAD..ny + PAD).contains(&jj) {
+            let j = jj - PAD;
+            let cells = &p.cells[j * nx..(j + 1) * nx];
+            let slope = &p.slope[j * nx..(j + 1) * nx];
+            for ((c, &f), slot) in cells.iter().zip(slope).zip(&mut row[PAD..PAD + nx]) {
+                match c {
+                    Cell::Reference => slot.known = 0.0,
+                    Cell::Outside => {}
+                    Cell::Unknown => slot.rhs = p.spacing_um * f,
+                }
+            }
+        }
+        0usize
+    });
     // The heap holds the tentative heights and knows which cells are final: ghosts,
     // reference and outside cells from the start, accepted cells as they are popped.
-    let mut heap = IndexedHeap::<D>::new(m);
-    for q in (0..PAD * w).chain(m - PAD * w..m) {
-        heap.mark_final(q);
-    }
-    for j in 0..ny {
-        let row = (j + PAD) * w;
-        for q in (row..row + PAD).chain(row + PAD + nx..row + w) {
-            heap.mark_final(q);
-        }
-        for (i, c) in p.cells[j * nx..(j + 1) * nx].iter().enumerate() {
-            match c {
-                Cell::Reference => {
-                    known[row + PAD + i].known = 0.0;
-                    heap.mark_final(row + PAD + i);
-                }
-                Cell::Outside => heap.mark_final(row + PAD + i),
-                Cell::Unknown => known[row + PAD + i].rhs = p.spacing_um * p.slope[j * nx + i],
-            }
-        }
-    }
-    // Seed: unknown cells next to the reference, in row-major order.
-    for j in 0..ny {
+    let is_final: Vec<bool> = if par {
+        known.par_iter().map(|c| c.rhs < 0.0).collect()
+    } else {
+        known.iter().map(|c| c.rhs < 0.0).collect()
+    };
+    let mut heap = IndexedHeap::<D>::with_final(&is_final, par);
+    drop(is_final);
+    // Seed: unknown cells next to the reference, pushed in row-major order.
+    let seeds_of_row = |j: usize| -> Vec<(usize, f64)> {
         let row = (j + PAD) * w + PAD;
-        for i in 0..nx {
-            let q = row + i;
-            if heap.tentative(q) == f64::NEG_INFINITY {
-                continue;
-            }
-            let near = known[q - 1]
-                .known
-                .min(known[q + 1].known)
-                .min(known[q - w].known)
-                .min(known[q + w].known);
-            if near < f64::INFINITY {
-                let v = store(update(&known, q, w, order));
-                heap.push_or_decrease(q, v);
-            }
-        }
+        (row..row + nx)
+            .filter(|&q| {
+                known[q].rhs >= 0.0
+                    && known[q - 1]
+                        .known
+                        .min(known[q + 1].known)
+                        .min(known[q - w].known)
+                        .min(known[q + w].known)
+                        < f64::INFINITY
+            })
+            .map(|q| (q, store(update(&known, q, w, order))))
+            .collect()
+    };
+    let seeds: Vec<Vec<(usize, f64)>> = if par {
+        (0..ny).into_par_iter().map(seeds_of_row).collect()
+    } else {
+        (0..ny).map(seeds_of_row).collect()
+    };
+    for (q, v) in seeds.into_iter().flatten() {
+        heap.push_or_decrease(q, v);
     }
     let mut accepted = 0;
     while let Some(c) = heap.pop() {
@@ -160,10 +201,19 @@ pub(super) fn march<const D: usize>(
             }
         }
     }
-    let mut out = Vec::with_capacity(nx * ny);
-    for j in 0..ny {
-        let row = (j + PAD) * w + PAD;
-        out.extend(known[row..row + nx].iter().map(|c| c.known));
-    }
-    (out, accepted)
+    let mut out = filled(nx * ny, f64::NAN, par);
+    let unreached = for_rows(&mut out, nx, par, |j, row| {
+        let from = &known[(j + PAD) * w + PAD..][..nx];
+        let mut unreached = 0;
+        for ((h, c), slot) in row.iter_mut().zip(&p.cells[j * nx..]).zip(from) {
+            match c {
+                Cell::Unknown if slot.known.is_finite() => *h = slot.known,
+                Cell::Unknown => unreached += 1,
+                Cell::Reference => *h = 0.0,
+                Cell::Outside => {}
+            }
+        }
+        unreached
+    });
+    (out, accepted, unreached)
 }

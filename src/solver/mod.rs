@@ -130,20 +130,22 @@ impl Problem<'_> {
         if !(self.spacing_um.is_finite() && self.spacing_um > 0.0) {
             return Err(SolverError::Spacing(self.spacing_um));
         }
-        let mut any_ref = false;
-        for (k, (&s, &c)) in self.slope.iter().zip(self.cells).enumerate() {
-            match c {
-                Cell::Reference => any_ref = true,
-                Cell::Unknown if !(s.is_finite() && s >= 0.0) => {
-                    return Err(SolverError::BadSlope {
-                        x: k % self.nx,
-                        y: k / self.nx,
-                        v: s,
-                    });
-                }
-                _ => {}
-            }
+        // A branch-free scan first (it vectorises); the position only on failure.
+        let bad = |(&s, &c): (&f64, &Cell)| c == Cell::Unknown && !(0.0..=f64::MAX).contains(&s);
+        if self
+            .slope
+            .iter()
+            .zip(self.cells)
+            .fold(false, |acc, sc| acc | bad(sc))
+            && let Some(k) = self.slope.iter().zip(self.cells).position(bad)
+        {
+            return Err(SolverError::BadSlope {
+                x: k % self.nx,
+                y: k / self.nx,
+                v: self.slope[k],
+            });
         }
+        let any_ref = self.cells.contains(&Cell::Reference);
         if !any_ref && self.cells.contains(&Cell::Unknown) {
             return Err(SolverError::NoReference);
         }
