@@ -30,7 +30,7 @@ pub struct Popped {
     pub key: f64,
 }
 
-/// The heap, `D`-ary (`D` children per node; 8 by default).
+/// The heap, `D`-ary (`D` children per node, a power of two; 8 by default).
 #[derive(Debug)]
 pub struct IndexedHeap<const D: usize = 8> {
     heap: Vec<Entry>,
@@ -40,6 +40,7 @@ pub struct IndexedHeap<const D: usize = 8> {
 impl<const D: usize> IndexedHeap<D> {
     /// An empty heap for cells `0..n` (at most `u32::MAX - 2` of them), none final.
     pub fn new(n: usize) -> Self {
+        const { assert!(D >= 2 && D.is_power_of_two(), "D must be a power of two") };
         assert!(n < FINAL as usize, "too many cells for a u32 index");
         Self {
             heap: Vec::new(),
@@ -51,6 +52,7 @@ impl<const D: usize> IndexedHeap<D> {
     /// built in parallel when `par`.
     pub fn with_final(is_final: &[bool], par: bool) -> Self {
         use rayon::prelude::*;
+        const { assert!(D >= 2 && D.is_power_of_two(), "D must be a power of two") };
         assert!(
             is_final.len() < FINAL as usize,
             "too many cells for a u32 index"
@@ -132,6 +134,44 @@ impl<const D: usize> IndexedHeap<D> {
         self.pos[e.q as usize] = i as u32;
     }
 
+    /// The smallest of the `D` children from `first` (all present) and its key: a
+    /// tournament of branch-free pairwise minima (depth log2 D rather than a chain of
+    /// D − 1 comparisons); the first of equal keys wins, as in a linear scan.
+    #[inline(always)]
+    fn min_of_full(&self, first: usize) -> (usize, f64) {
+        let kids = &self.heap[first..first + D];
+        let mut idx = [0usize; D];
+        let mut key = [0.0f64; D];
+        for j in 0..D {
+            idx[j] = j;
+            key[j] = kids[j].key;
+        }
+        let mut width = D;
+        while width > 1 {
+            width /= 2;
+            for t in 0..width {
+                let (a, b) = (2 * t, 2 * t + 1);
+                let less = key[b] < key[a];
+                idx[t] = if less { idx[b] } else { idx[a] };
+                key[t] = if less { key[b] } else { key[a] };
+            }
+        }
+        (first + idx[0], key[0])
+    }
+
+    /// The smallest of the children `first..n` (fewer than `D`) and its key.
+    #[inline(always)]
+    fn min_of_partial(&self, first: usize, n: usize) -> (usize, f64) {
+        let (mut c, mut ck) = (first, self.heap[first].key);
+        for j in first + 1..n {
+            let k = self.heap[j].key;
+            let less = k < ck;
+            c = if less { j } else { c };
+            ck = if less { k } else { ck };
+        }
+        (c, ck)
+    }
+
     /// Places `e` in the hole at the root and moves it down to its place.
     #[inline]
     fn sift_down(&mut self, e: Entry) {
@@ -142,14 +182,11 @@ impl<const D: usize> IndexedHeap<D> {
             if first >= n {
                 break;
             }
-            // The smallest child, without data-dependent branches.
-            let (mut c, mut ck) = (first, self.heap[first].key);
-            for j in first + 1..(first + D).min(n) {
-                let k = self.heap[j].key;
-                let less = k < ck;
-                c = if less { j } else { c };
-                ck = if less { k } else { ck };
-            }
+            let (c, ck) = if first + D <= n {
+                self.min_of_full(first)
+            } else {
+                self.min_of_partial(first, n)
+            };
             if ck >= e.key {
                 break;
             }

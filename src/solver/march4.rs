@@ -42,6 +42,18 @@ fn upwind(known: &[Slot], q: usize, d: usize) -> (f64, f64) {
     }
 }
 
+/// `a.min(b)` without the NaN handling (no value here is NaN: slopes are validated).
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// `a.max(b)` without the NaN handling.
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
 /// The one-sided coefficients `(a, b)` of `a·h − b` along one axis at `order`.
 #[inline(always)]
 fn coeffs((u1, u2): (f64, f64), order: u8) -> (f64, f64) {
@@ -60,7 +72,7 @@ fn update(known: &[Slot], q: usize, w: usize, order: u8) -> f64 {
     let rhs = known[q].rhs;
     let x = upwind(known, q, 1);
     let y = upwind(known, q, w);
-    let one = |(a, b): (f64, f64), u1: f64| ((b + rhs) / a).max(u1);
+    let one = |(a, b): (f64, f64), u1: f64| fmax((b + rhs) / a, u1);
     match (x.0 < f64::INFINITY, y.0 < f64::INFINITY) {
         (false, false) => f64::INFINITY,
         (true, false) => one(coeffs(x, order), x.0),
@@ -80,7 +92,7 @@ fn update(known: &[Slot], q: usize, w: usize, order: u8) -> f64 {
                     }
                 }
                 if ord == order {
-                    best_1d = one(p, x.0).min(one(r, y.0));
+                    best_1d = fmin(one(p, x.0), one(r, y.0));
                 }
             }
             best_1d
@@ -168,12 +180,10 @@ pub(super) fn march<const D: usize>(
         (row..row + nx)
             .filter(|&q| {
                 known[q].rhs >= 0.0
-                    && known[q - 1]
-                        .known
-                        .min(known[q + 1].known)
-                        .min(known[q - w].known)
-                        .min(known[q + w].known)
-                        < f64::INFINITY
+                    && fmin(
+                        fmin(known[q - 1].known, known[q + 1].known),
+                        fmin(known[q - w].known, known[q + w].known),
+                    ) < f64::INFINITY
             })
             .map(|q| (q, store(update(&known, q, w, order))))
             .collect()
@@ -205,13 +215,12 @@ pub(super) fn march<const D: usize>(
     let unreached = for_rows(&mut out, nx, par, |j, row| {
         let from = &known[(j + PAD) * w + PAD..][..nx];
         let mut unreached = 0;
+        // Reference cells hold 0 and reached cells their height; outside and unreached
+        // cells +∞, which becomes NaN (branch-free, so it vectorises).
         for ((h, c), slot) in row.iter_mut().zip(&p.cells[j * nx..]).zip(from) {
-            match c {
-                Cell::Unknown if slot.known.is_finite() => *h = slot.known,
-                Cell::Unknown => unreached += 1,
-                Cell::Reference => *h = 0.0,
-                Cell::Outside => {}
-            }
+            let reached = slot.known < f64::INFINITY;
+            *h = if reached { slot.known } else { f64::NAN };
+            unreached += usize::from(!reached && *c == Cell::Unknown);
         }
         unreached
     });
