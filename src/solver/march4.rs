@@ -175,18 +175,45 @@ pub(super) fn march<const D: usize>(
     let mut heap = IndexedHeap::<D>::with_final(&is_final, par);
     drop(is_final);
     // Seed: unknown cells next to the reference, pushed in row-major order.
+    // Found on the problem's one-byte cell roles, 64 cells at a time: a stretch of
+    // unknown cells with no reference above, below or beside it (most of a grid) is
+    // passed over after three slice scans instead of being looked at cell by cell.
     let seeds_of_row = |j: usize| -> Vec<(usize, f64)> {
-        let row = (j + PAD) * w + PAD;
-        (row..row + nx)
-            .filter(|&q| {
-                known[q].rhs >= 0.0
-                    && fmin(
-                        fmin(known[q - 1].known, known[q + 1].known),
-                        fmin(known[q - w].known, known[q + w].known),
-                    ) < f64::INFINITY
-            })
-            .map(|q| (q, store(update(&known, q, w, order))))
-            .collect()
+        let row = &p.cells[j * nx..(j + 1) * nx];
+        let up = (j > 0).then(|| &p.cells[(j - 1) * nx..j * nx]);
+        let down = (j + 1 < ny).then(|| &p.cells[(j + 1) * nx..(j + 2) * nx]);
+        let is_ref = |r: Option<&[Cell]>, i: usize| r.is_some_and(|r| r[i] == Cell::Reference);
+        let has_ref = |r: Option<&[Cell]>, a: usize, b: usize| {
+            r.is_some_and(|r| r[a..b].contains(&Cell::Reference))
+        };
+        let q0 = (j + PAD) * w + PAD;
+        let mut seeds = Vec::new();
+        for a in (0..nx).step_by(64) {
+            let b = (a + 64).min(nx);
+            let seg = &row[a..b];
+            if !seg.contains(&Cell::Unknown) {
+                continue;
+            }
+            let quiet = seg.iter().all(|&c| c == Cell::Unknown)
+                && !(a > 0 && row[a - 1] == Cell::Reference)
+                && !(b < nx && row[b] == Cell::Reference)
+                && !has_ref(up, a, b)
+                && !has_ref(down, a, b);
+            if quiet {
+                continue;
+            }
+            for i in a..b {
+                if row[i] == Cell::Unknown
+                    && ((i > 0 && row[i - 1] == Cell::Reference)
+                        || (i + 1 < nx && row[i + 1] == Cell::Reference)
+                        || is_ref(up, i)
+                        || is_ref(down, i))
+                {
+                    seeds.push((q0 + i, store(update(&known, q0 + i, w, order))));
+                }
+            }
+        }
+        seeds
     };
     let seeds: Vec<Vec<(usize, f64)>> = if par {
         (0..ny).into_par_iter().map(seeds_of_row).collect()
