@@ -194,9 +194,10 @@ pub(super) fn march<const D: usize>(
             if !seg.contains(&Cell::Unknown) {
                 continue;
             }
+            let ref_beside = (a > 0 && row[a - 1] == Cell::Reference)
+                || (b < nx && row[b] == Cell::Reference);
             let quiet = seg.iter().all(|&c| c == Cell::Unknown)
-                && !(a > 0 && row[a - 1] == Cell::Reference)
-                && !(b < nx && row[b] == Cell::Reference)
+                && !ref_beside
                 && !has_ref(up, a, b)
                 && !has_ref(down, a, b);
             if quiet {
