@@ -74,32 +74,50 @@ pub struct AngleMap {
     pub invalid: Grid<Invalid>,
 }
 
-/// Computes θ for every pixel.
-pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> AngleMap {
-    let (nx, ny) = (img.nx(), img.ny());
-    let origin = cal.origin_deg as f32;
-    let mut t = std::time::Instant::now();
-    // Per pixel: wrapped hue descent (NaN when unreadable) and the reason, written in
-    // parallel straight into their arrays (no serial pre-fill of frame-sized buffers).
-    let (dark, clip, sat) = (p.dark as f32, p.clip as f32, p.min_saturation as f32);
-    let classify = |c: &[f32; 3]| -> (f32, Invalid) {
+/// The per-pixel part of the hue map: thresholds, the calibration's hue origin and the
+/// dead-zone tolerance, all in the units the pixel loop uses (full scale, degrees).
+#[derive(Debug, Clone, Copy)]
+struct PixelRule {
+    dark: f32,
+    clip: f32,
+    sat: f32,
+    srgb: bool,
+    origin_deg: f32,
+    tol_deg: f32,
+}
+
+impl PixelRule {
+    fn new(p: &HueMapParams, origin_deg: f64, tol_deg: f32) -> Self {
+        Self {
+            dark: p.dark as f32,
+            clip: p.clip as f32,
+            sat: p.min_saturation as f32,
+            srgb: p.srgb,
+            origin_deg: origin_deg as f32,
+            tol_deg,
+        }
+    }
+
+    /// One pixel: the wrapped hue descent `(origin − hue) mod 360` (NaN when unreadable)
+    /// and why it is unreadable. The reference the block version is tested against.
+    fn classify(&self, c: &[f32; 3]) -> (f32, Invalid) {
         let mut rgb = *c;
         if rgb.iter().any(|v| !v.is_finite()) {
             return (f32::NAN, Invalid::Dark);
         }
-        if rgb.iter().any(|&v| v >= clip) {
+        if rgb.iter().any(|&v| v >= self.clip) {
             return (f32::NAN, Invalid::Clipped);
         }
-        if p.srgb {
+        if self.srgb {
             rgb = rgb.map(|v| srgb_to_linear(v as f64) as f32);
         }
         let (h, ch, v) = hue_fast(rgb[0], rgb[1], rgb[2]);
-        if v < dark {
+        if v < self.dark {
             (f32::NAN, Invalid::Dark)
-        } else if ch <= 0.0 || ch < sat * v {
+        } else if ch <= 0.0 || ch < self.sat * v {
             (f32::NAN, Invalid::LowChroma)
         } else {
-            let d = origin - h;
+            let d = self.origin_deg - h;
             // rem_euclid without the libm call where one wrap suffices (same value).
             let w = if (0.0..360.0).contains(&d) {
                 d
@@ -110,17 +128,72 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             };
             (w, Invalid::None)
         }
-    };
-    let (mut wv, mut reason) = (Vec::new(), Vec::new());
-    img.data()
-        .par_iter()
-        .map(classify)
-        .unzip_into_vecs(&mut wv, &mut reason);
-    lap(&mut t, "hue pass");
+    }
+
+    /// A block of pixels into the descent, the reason and the dead-zone flag (w within
+    /// the tolerance of 0 or 360). Linear RGB with the origin in [0, 360) — the normal
+    /// case — runs a loop without early exits or the libm wrap, with the same results
+    /// as [`Self::classify`] (tested); otherwise each pixel goes through `classify`.
+    /// With the dead-zone flag fused in, the hue pass and the mask of the 20 Mpx bench
+    /// frame went from ~225 to ~175 ms on 2 threads (a structure-of-arrays batch,
+    /// meant to vectorise, measured slower and was dropped).
+    fn classify_block(&self, px: &[[f32; 3]], w: &mut [f32], r: &mut [Invalid], z: &mut [bool]) {
+        let zero = |w: f32| w < self.tol_deg || w > 360.0 - self.tol_deg;
+        if self.srgb || !(0.0..360.0).contains(&self.origin_deg) {
+            for (((c, w), r), z) in px.iter().zip(w).zip(r).zip(z) {
+                (*w, *r) = self.classify(c);
+                *z = zero(*w);
+            }
+            return;
+        }
+        for (((c, w), r), z) in px.iter().zip(w).zip(r).zip(z) {
+            let [red, green, blue] = *c;
+            let finite = red.is_finite() & green.is_finite() & blue.is_finite();
+            let clipped = (red >= self.clip) | (green >= self.clip) | (blue >= self.clip);
+            let (h, ch, v) = hue_fast(red, green, blue);
+            let dark = v < self.dark;
+            let low = (ch <= 0.0) | (ch < self.sat * v);
+            // h is in [0, 360], so with the origin in [0, 360) one wrap suffices.
+            let d = self.origin_deg - h;
+            let wrapped = if d < 0.0 { d + 360.0 } else { d };
+            let why = if !finite {
+                Invalid::Dark
+            } else if clipped {
+                Invalid::Clipped
+            } else if dark {
+                Invalid::Dark
+            } else if low {
+                Invalid::LowChroma
+            } else {
+                Invalid::None
+            };
+            let ok = why == Invalid::None;
+            *w = if ok { wrapped } else { f32::NAN };
+            *r = why;
+            *z = ok && zero(wrapped);
+        }
+    }
+}
+
+/// Computes θ for every pixel.
+pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> AngleMap {
+    let (nx, ny) = (img.nx(), img.ny());
+    let mut t = std::time::Instant::now();
+    // Per pixel: the wrapped hue descent (NaN when unreadable), the reason and the
+    // dead-zone flag, in blocks written in parallel into their arrays.
     let tol = p.dead_tolerance_deg.max(cal.u_tolerance_deg) as f32;
+    let px = PixelRule::new(p, cal.origin_deg, tol);
     let n = nx * ny;
-    let zero_mask: Vec<bool> = wv.par_iter().map(|&w| w < tol || w > 360.0 - tol).collect();
-    lap(&mut t, "dead-zone mask");
+    let mut wv: Vec<f32> = (0..n).into_par_iter().map(|_| 0.0).collect();
+    let mut reason: Vec<Invalid> = (0..n).into_par_iter().map(|_| Invalid::None).collect();
+    let mut zero_mask: Vec<bool> = (0..n).into_par_iter().map(|_| false).collect();
+    const BLOCK: usize = 1 << 14;
+    wv.par_chunks_mut(BLOCK)
+        .zip(reason.par_chunks_mut(BLOCK))
+        .zip(zero_mask.par_chunks_mut(BLOCK))
+        .zip(img.data().par_chunks(BLOCK))
+        .for_each(|(((w, r), z), c)| px.classify_block(c, w, r, z));
+    lap(&mut t, "hue pass");
     let start_value = |w: f32| if w > 180.0 { w - 360.0 } else { w };
     // Seeds. Only the few pixels outside the dead zone (the features) are labelled:
     // 8-connected clusters of them, each with its bounding box. Dead-zone pixels outside
@@ -248,34 +321,35 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     }
     lap(&mut t, "unwrapping");
     let (_, u_max) = cal.u_range_deg();
-    let (mut theta, mut why) = (Vec::new(), Vec::new());
-    reason
-        .into_par_iter()
+    // θ per pixel; the reason is updated in place (unreached, out of range).
+    let theta: Vec<f64> = reason
+        .par_iter_mut()
         .enumerate()
         .map(|(k, r)| {
-            if r != Invalid::None {
-                return (f64::NAN, r);
+            if *r != Invalid::None {
+                return f64::NAN;
             }
             if !in_box[k] {
                 // Readable and outside every box: dead zone.
-                return (0.0, r);
+                return 0.0;
             }
             let uk = u[k] as f64;
             if uk.is_nan() {
-                (f64::NAN, Invalid::Unreached)
+                *r = Invalid::Unreached;
+                f64::NAN
             } else if uk < tol as f64 {
-                (0.0, r)
+                0.0
             } else if uk > u_max {
-                (f64::NAN, Invalid::OutOfRange)
+                *r = Invalid::OutOfRange;
+                f64::NAN
             } else {
-                match cal.theta_deg(uk) {
-                    Some(t) => (t, r),
-                    None => (f64::NAN, Invalid::OutOfRange),
-                }
+                cal.theta_deg(uk).unwrap_or_else(|| {
+                    *r = Invalid::OutOfRange;
+                    f64::NAN
+                })
             }
         })
-        .unzip_into_vecs(&mut theta, &mut why);
-    let reason = why;
+        .collect();
     lap(&mut t, "hue to θ");
     AngleMap {
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
@@ -413,6 +487,50 @@ fn grow(u: &mut [f32], wv: &[f32], in_box: &[bool], boxes: &[[usize; 4]], nx: us
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The branch-free block loop gives exactly the per-pixel rule: every reason, the
+    /// same descent bits and the dead-zone flag, over a sweep of colours with NaN, ∞,
+    /// clipped, dark, grey and near-wrap pixels, for origins either side of the hues.
+    #[test]
+    fn the_block_loop_equals_the_pixel_rule() {
+        let mut px: Vec<[f32; 3]> = Vec::new();
+        let levels = [0.0, 0.01, 0.03, 0.2, 0.37, 0.5, 0.81, 0.994, 0.995, 1.2];
+        for &r in &levels {
+            for &g in &levels {
+                for &b in &levels {
+                    px.push([r, g, b]);
+                }
+            }
+        }
+        for k in 0..2000 {
+            let t = k as f32 * 0.0031;
+            px.push([
+                0.5 + 0.4 * t.sin(),
+                0.5 + 0.4 * (t + 2.1).sin(),
+                0.5 + 0.4 * (t + 4.2).sin(),
+            ]);
+        }
+        px.extend([
+            [f32::NAN, 0.5, 0.5],
+            [0.5, f32::INFINITY, 0.2],
+            [0.3, 0.3, 0.3],
+        ]);
+        for origin in [0.0, 1.578894, 200.0, 359.9] {
+            let rule = PixelRule::new(&HueMapParams::default(), origin, 1.5);
+            let n = px.len();
+            let (mut w, mut r, mut z) = (vec![0.0; n], vec![Invalid::None; n], vec![false; n]);
+            rule.classify_block(&px, &mut w, &mut r, &mut z);
+            let mut readable = 0;
+            for k in 0..n {
+                let (w1, r1) = rule.classify(&px[k]);
+                assert_eq!(r[k], r1, "pixel {:?}", px[k]);
+                assert!(w[k].to_bits() == w1.to_bits() || (w[k].is_nan() && w1.is_nan()));
+                assert_eq!(z[k], w1.is_finite() && !(1.5..=358.5).contains(&w1));
+                readable += usize::from(r1 == Invalid::None);
+            }
+            assert!(readable > 1000 && readable < n);
+        }
+    }
 
     /// Growing groups of boxes in parallel gives bit-for-bit the growth over all boxes
     /// at once: three hue-descent cones (wrapping several times), two of whose boxes
