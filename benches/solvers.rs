@@ -61,9 +61,27 @@ fn main() {
     }
 }
 
-/// The numerical solvers at 64² … 4096² (α0 = 1°; also 10° at 256²) and their
-/// observed convergence order.
+/// The numerical solvers at 64² … 4096² (α0 = 1°; also 10° at 256²) on one thread,
+/// their observed convergence order, and `fmm2` at 4096² on every thread.
 fn numerical() {
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool");
+    one.install(numerical_one_core);
+    let c = paper_trig(4096, 1.0);
+    let p = c.problem();
+    let s = by_name("fmm2").unwrap();
+    let (t, sol) = time_best(3, || s.solve(&p).unwrap());
+    println!(
+        "\nfmm2 at 4096² on {} threads (set-up, seeding and copy-out in parallel; the march is one loop): {:.1} ms, max error {:.5} %",
+        rayon::current_num_threads(),
+        t * 1e3,
+        c.errors(&sol.height_um).0 * 100.0
+    );
+}
+
+fn numerical_one_core() {
     let solvers = [
         "fsm1", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fmm2dc1", "fmm2dc2",
     ];
@@ -81,7 +99,11 @@ fn numerical() {
                 }
                 let s = by_name(name).unwrap();
                 let p = c.problem();
-                let reps = if n <= 512 { 5 } else { 1 };
+                let reps = match n {
+                    ..=256 => 20,
+                    ..=512 => 5,
+                    _ => 1,
+                };
                 let (t, sol) = time_best(reps, || s.solve(&p).unwrap());
                 let (mx, rms) = c.errors(&sol.height_um);
                 println!(

@@ -175,7 +175,7 @@ pub(super) fn march<const D: usize>(
     let mut heap = IndexedHeap::<D>::with_final(&is_final, par);
     drop(is_final);
     // Seed: unknown cells next to the reference, pushed in row-major order.
-    // Found on the problem's one-byte cell roles, 64 cells at a time: a stretch of
+    // Found on the problem's one-byte cell roles, 32 cells at a time: a stretch of
     // unknown cells with no reference above, below or beside it (most of a grid) is
     // passed over after three slice scans instead of being looked at cell by cell.
     let seeds_of_row = |j: usize| -> Vec<(usize, f64)> {
@@ -188,14 +188,14 @@ pub(super) fn march<const D: usize>(
         };
         let q0 = (j + PAD) * w + PAD;
         let mut seeds = Vec::new();
-        for a in (0..nx).step_by(64) {
-            let b = (a + 64).min(nx);
+        for a in (0..nx).step_by(32) {
+            let b = (a + 32).min(nx);
             let seg = &row[a..b];
             if !seg.contains(&Cell::Unknown) {
                 continue;
             }
-            let ref_beside = (a > 0 && row[a - 1] == Cell::Reference)
-                || (b < nx && row[b] == Cell::Reference);
+            let ref_beside =
+                (a > 0 && row[a - 1] == Cell::Reference) || (b < nx && row[b] == Cell::Reference);
             let quiet = seg.iter().all(|&c| c == Cell::Unknown)
                 && !ref_beside
                 && !has_ref(up, a, b)
