@@ -99,10 +99,12 @@ fn numerical_one_core() {
                 }
                 let s = by_name(name).unwrap();
                 let p = c.problem();
-                let reps = match n {
-                    ..=256 => 20,
-                    ..=512 => 5,
-                    _ => 1,
+                let reps = if n <= 256 {
+                    20
+                } else if n <= 512 {
+                    5
+                } else {
+                    1
                 };
                 let (t, sol) = time_best(reps, || s.solve(&p).unwrap());
                 let (mx, rms) = c.errors(&sol.height_um);
