@@ -120,15 +120,8 @@ impl Grid<'_> {
             let a2 = self.axis(x, y, axes[1].0, axes[1].1, ord);
             match (a1, a2) {
                 (Some(p), Some(q)) => {
-                    let a = p.0 * p.0 + q.0 * q.0;
-                    let b = -2.0 * (p.0 * p.1 + q.0 * q.1);
-                    let c = p.1 * p.1 + q.1 * q.1 - rhs * rhs;
-                    let disc = b * b - 4.0 * a * c;
-                    if disc >= 0.0 {
-                        let u = (-b + disc.sqrt()) / (2.0 * a);
-                        if p.0 * u >= p.1 && q.0 * u >= q.1 {
-                            return u;
-                        }
+                    if let Some(u) = causal_root((p.0, p.1), (q.0, q.1), rhs) {
+                        return u;
                     }
                     if ord == order {
                         best_1d = one(p).min(one(q));
@@ -140,6 +133,25 @@ impl Grid<'_> {
         }
         best_1d
     }
+}
+
+/// The two-axis update: the larger root of `(a₁h − b₁)² + (a₂h − b₂)² = rhs²` for the
+/// one-sided coefficients `(a, b)` of two axes, if it is real and causal on both
+/// (`aᵢh ≥ bᵢ`). Shared by the general march and the specialised kernel, which must
+/// agree bit for bit.
+#[inline(always)]
+pub(super) fn causal_root(p: (f64, f64), q: (f64, f64), rhs: f64) -> Option<f64> {
+    let a = p.0 * p.0 + q.0 * q.0;
+    let b = -2.0 * (p.0 * p.1 + q.0 * q.1);
+    let c = p.1 * p.1 + q.1 * q.1 - rhs * rhs;
+    let disc = b * b - 4.0 * a * c;
+    if disc >= 0.0 {
+        let u = (-b + disc.sqrt()) / (2.0 * a);
+        if p.0 * u >= p.1 && q.0 * u >= q.1 {
+            return Some(u);
+        }
+    }
+    None
 }
 
 impl FastMarching {

@@ -16,6 +16,7 @@
 //!
 //! Units: heights µm, spacing µm, slopes dimensionless.
 
+use super::fmm::causal_root;
 use super::heap::IndexedHeap;
 use super::{Cell, Problem};
 use rayon::prelude::*;
@@ -81,15 +82,8 @@ fn update(known: &[Slot], q: usize, w: usize, order: u8) -> f64 {
             let mut best_1d = f64::INFINITY;
             for ord in (1..=order).rev() {
                 let (p, r) = (coeffs(x, ord), coeffs(y, ord));
-                let a = p.0 * p.0 + r.0 * r.0;
-                let b = -2.0 * (p.0 * p.1 + r.0 * r.1);
-                let c = p.1 * p.1 + r.1 * r.1 - rhs * rhs;
-                let disc = b * b - 4.0 * a * c;
-                if disc >= 0.0 {
-                    let u = (-b + disc.sqrt()) / (2.0 * a);
-                    if p.0 * u >= p.1 && r.0 * u >= r.1 {
-                        return u;
-                    }
+                if let Some(u) = causal_root(p, r, rhs) {
+                    return u;
                 }
                 if ord == order {
                     best_1d = fmin(one(p, x.0), one(r, y.0));
