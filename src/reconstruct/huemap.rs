@@ -226,9 +226,11 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     let tol = p.dead_tolerance_deg.max(cal.u_tolerance_deg) as f32;
     let px = PixelRule::new(p, cal.origin_deg, tol);
     let n = nx * ny;
-    let mut wv: Vec<f32> = (0..n).into_par_iter().map(|_| 0.0).collect();
+    // Zeroed allocations of plain types come as untouched zero pages (no fill pass; the
+    // block loop's writes fault them in, in parallel); the enum needs a fill.
+    let mut wv: Vec<f32> = vec![0.0; n];
     let mut reason: Vec<Invalid> = (0..n).into_par_iter().map(|_| Invalid::None).collect();
-    let mut zero_mask: Vec<bool> = (0..n).into_par_iter().map(|_| false).collect();
+    let mut zero_mask: Vec<bool> = vec![false; n];
     const BLOCK: usize = 1 << 14;
     wv.par_chunks_mut(BLOCK)
         .zip(reason.par_chunks_mut(BLOCK))
@@ -451,9 +453,13 @@ fn grow_groups(u: &mut [f32], wv: &[f32], boxes: &[[usize; 4]], nx: usize, ny: u
                 ]
             });
             let (w, h) = (win[2] - win[0] + 1, win[3] - win[1] + 1);
-            let at = |x: usize, y: usize| (win[1] + y) * nx + win[0] + x;
-            let mut lu: Vec<f32> = (0..w * h).map(|k| u_in[at(k % w, k / w)]).collect();
-            let lw: Vec<f32> = (0..w * h).map(|k| wv[at(k % w, k / w)]).collect();
+            let rows = |a: &[f32]| -> Vec<f32> {
+                (0..h)
+                    .flat_map(|y| &a[(win[1] + y) * nx + win[0]..][..w])
+                    .copied()
+                    .collect()
+            };
+            let (mut lu, lw) = (rows(u_in), rows(wv));
             let local: Vec<[usize; 4]> = g
                 .iter()
                 .map(|&i| {
@@ -468,9 +474,12 @@ fn grow_groups(u: &mut [f32], wv: &[f32], boxes: &[[usize; 4]], nx: usize, ny: u
         .collect();
     for (win, lu, lin) in grown {
         let w = win[2] - win[0] + 1;
-        for (k, v) in lu.into_iter().enumerate() {
-            if lin[k] {
-                u[(win[1] + k / w) * nx + win[0] + k % w] = v;
+        for (y, (lu, lin)) in lu.chunks(w).zip(lin.chunks(w)).enumerate() {
+            let row = &mut u[(win[1] + y) * nx + win[0]..][..w];
+            for ((u, &v), &inside) in row.iter_mut().zip(lu).zip(lin) {
+                if inside {
+                    *u = v;
+                }
             }
         }
     }
@@ -513,16 +522,27 @@ fn grow(u: &mut [f32], wv: &[f32], in_box: &[bool], boxes: &[[usize; 4]], nx: us
             continue;
         }
         let (mut sum, mut cnt) = (0.0f64, 0);
+        let mut open = [0usize; 4];
+        let mut n_open = 0;
         for q in neighbours4(k, nx, ny) {
             if u[q].is_finite() {
                 sum += u[q] as f64;
                 cnt += 1;
+            } else if u[q].is_nan() && wv[q].is_finite() && in_box[q] {
+                open[n_open] = q;
+                n_open += 1;
             }
         }
         let w = wv[k] as f64;
         let mean = sum / cnt.max(1) as f64;
         u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
-        push(k, u, &mut buckets, &mut lowest);
+        // The neighbours still to unwrap, in `neighbours4` order (as `push` would).
+        for &q in &open[..n_open] {
+            let step = crate::hue::unwrap_delta_deg(w, wv[q] as f64).abs();
+            let b = (step.round() as usize).min(180);
+            buckets[b].push(q as u32);
+            lowest = lowest.min(b);
+        }
     }
 }
 
