@@ -8,7 +8,9 @@
 //! the cell index, so sifting reads contiguous memory instead of chasing the height
 //! array (the indirect version spent ~40 % of the march in `sift_down`); 4 children per
 //! node instead of 2 halves the levels of a pop and made the whole march about 1.6×
-//! faster, 8 instead of 4 another few per cent.
+//! faster, 8 instead of 4 another few per cent (16 was slower), and the smallest of the
+//! 8 children is found by a branch-free tournament (7 % fewer instructions, ~7 % less
+//! time).
 
 /// Not in the heap and not final.
 const FAR: u32 = u32::MAX;
