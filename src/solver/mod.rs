@@ -130,15 +130,22 @@ impl Problem<'_> {
         if !(self.spacing_um.is_finite() && self.spacing_um > 0.0) {
             return Err(SolverError::Spacing(self.spacing_um));
         }
-        // A branch-free scan first (it vectorises); the position only on failure.
+        // A branch-free scan first (in parallel on large grids); the position only on
+        // failure, the first in row-major order either way.
         let bad = |(&s, &c): (&f64, &Cell)| c == Cell::Unknown && !(0.0..=f64::MAX).contains(&s);
-        if self
-            .slope
-            .iter()
-            .zip(self.cells)
-            .fold(false, |acc, sc| acc | bad(sc))
-            && let Some(k) = self.slope.iter().zip(self.cells).position(bad)
-        {
+        let any_bad = if n >= 1 << 20 {
+            use rayon::prelude::*;
+            self.slope
+                .par_chunks(1 << 16)
+                .zip(self.cells.par_chunks(1 << 16))
+                .any(|(s, c)| s.iter().zip(c).fold(false, |acc, sc| acc | bad(sc)))
+        } else {
+            self.slope
+                .iter()
+                .zip(self.cells)
+                .fold(false, |acc, sc| acc | bad(sc))
+        };
+        if any_bad && let Some(k) = self.slope.iter().zip(self.cells).position(bad) {
             return Err(SolverError::BadSlope {
                 x: k % self.nx,
                 y: k / self.nx,
@@ -240,3 +247,45 @@ pub const DEFAULT_SOLVER: &str = "auto";
 pub const EXACT_INPUT_SOLVER: &str = "fmm2dc1";
 /// Most accurate on noisy θ from images, and faster: second-order marching.
 pub const IMAGE_SOLVER: &str = "fmm2";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A large grid (validated in parallel) reports the first bad slope in row-major
+    /// order, as a small one does.
+    #[test]
+    fn validation_names_the_first_bad_slope_on_large_grids_too() {
+        for (nx, ny) in [(7, 5), (1100, 1000)] {
+            let mut slope = vec![0.01; nx * ny];
+            let mut cells = vec![Cell::Unknown; nx * ny];
+            cells[0] = Cell::Reference;
+            slope[(ny - 1) * nx + 2] = f64::NAN;
+            slope[(ny / 2) * nx + 3] = -0.5;
+            let p = Problem {
+                nx,
+                ny,
+                spacing_um: 1.0,
+                slope: &slope,
+                cells: &cells,
+            };
+            assert_eq!(
+                p.validate(),
+                Err(SolverError::BadSlope {
+                    x: 3,
+                    y: ny / 2,
+                    v: -0.5
+                })
+            );
+            let fine = vec![0.01; nx * ny];
+            assert_eq!(
+                Problem {
+                    slope: &fine,
+                    ..p.clone()
+                }
+                .validate(),
+                Ok(())
+            );
+        }
+    }
+}
