@@ -365,35 +365,41 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     }
     lap(&mut t, "unwrapping");
     let (_, u_max) = cal.u_range_deg();
-    // θ per pixel; the reason is updated in place (unreached, out of range).
-    let theta: Vec<f64> = reason
-        .par_iter_mut()
+    // θ per pixel; the reason is updated in place (unreached, out of range). θ starts
+    // as untouched zero pages: the readable background outside every box (most of a
+    // frame) is 0 and is never written.
+    let mut theta: Vec<f64> = vec![0.0; n];
+    theta
+        .par_chunks_mut(BLOCK)
+        .zip(reason.par_chunks_mut(BLOCK))
         .enumerate()
-        .map(|(k, r)| {
-            if *r != Invalid::None {
-                return f64::NAN;
-            }
-            if !in_box[k] {
-                // Readable and outside every box: dead zone.
-                return 0.0;
-            }
-            let uk = u[k] as f64;
-            if uk.is_nan() {
-                *r = Invalid::Unreached;
-                f64::NAN
-            } else if uk < tol as f64 {
-                0.0
-            } else if uk > u_max {
-                *r = Invalid::OutOfRange;
-                f64::NAN
-            } else {
-                cal.theta_deg(uk).unwrap_or_else(|| {
+        .for_each(|(b, (theta, reason))| {
+            let k0 = b * BLOCK;
+            for (i, (t, r)) in theta.iter_mut().zip(reason.iter_mut()).enumerate() {
+                let k = k0 + i;
+                if *r != Invalid::None {
+                    *t = f64::NAN;
+                    continue;
+                }
+                if !in_box[k] {
+                    continue;
+                }
+                let uk = u[k] as f64;
+                if uk.is_nan() {
+                    *r = Invalid::Unreached;
+                    *t = f64::NAN;
+                } else if uk < tol as f64 {
+                } else if uk > u_max {
                     *r = Invalid::OutOfRange;
-                    f64::NAN
-                })
+                    *t = f64::NAN;
+                } else {
+                    *t = cal.theta_deg(uk).unwrap_or_else(|| {
+                        *r = Invalid::OutOfRange;
+                        f64::NAN
+                    });
+                }
             }
-        })
-        .collect();
+        });
     lap(&mut t, "hue to θ");
     AngleMap {
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
