@@ -257,8 +257,15 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     let reached = flood_from_outside(&zero_mask, &in_box, &boxes, nx, ny);
     lap(&mut t, "background flood");
     // u lives only inside the boxes: every pixel outside them is dead zone (θ = 0) or
-    // unreadable, and the growth never leaves the boxes.
-    let mut u: Vec<f32> = (0..n).into_par_iter().map(|_| f32::NAN).collect();
+    // unreadable, and the growth never leaves the boxes. Outside them u is never read
+    // (the growth masks its windows to the boxes), so it stays untouched zero pages;
+    // inside, NaN (still to unwrap) or the seed's start value.
+    let mut u: Vec<f32> = vec![0.0; n];
+    for &b in &boxes {
+        for y in b[1]..=b[3] {
+            u[y * nx + b[0]..=y * nx + b[2]].fill(f32::NAN);
+        }
+    }
     for &b in &boxes {
         for k in box_pixels(b, nx) {
             if zero_mask[k] && reached[k] {
@@ -474,6 +481,13 @@ fn grow_groups(u: &mut [f32], wv: &[f32], boxes: &[[usize; 4]], nx: usize, ny: u
                 })
                 .collect();
             let lin = box_mask(&local, w, h);
+            // Pixels of the window outside every box are not part of the growth: NaN,
+            // so no mean ever counts them (u there is not kept up to date).
+            for (u, &inside) in lu.iter_mut().zip(&lin) {
+                if !inside {
+                    *u = f32::NAN;
+                }
+            }
             grow(&mut lu, &lw, &lin, &local, w, h);
             (win, lu, lin)
         })
