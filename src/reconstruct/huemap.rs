@@ -336,11 +336,11 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     // which shows as an impossible u < 0 inside; then the growth is redone with the
     // interior patches where the hue starts (the droplet's flat top) as extra seeds.
     let grow = |u: &mut Vec<f32>| grow_groups(u, &wv, &boxes, nx, ny);
-    let seeds_only = if interior.is_empty() {
-        None
-    } else {
-        Some(u.clone())
-    };
+    // The seeds-only state, kept for a regrow: only the boxes' pixels (u is not used
+    // outside them), not a copy of the frame.
+    let box_px = || boxes.iter().flat_map(|&b| box_pixels(b, nx));
+    let seeds_only: Option<Vec<f32>> =
+        (!interior.is_empty()).then(|| box_px().map(|k| u[k]).collect());
     grow(&mut u);
     // Regions the background cannot reach (cut off by unreadable pixels, e.g. slopes
     // beyond the filter's edge) start from their own interior patches.
@@ -357,18 +357,18 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         grow(&mut u);
     }
     let impossible = -(30.0f32.max(10.0 * tol));
-    if let Some(mut again) = seeds_only
-        && boxes
-            .iter()
-            .any(|&b| box_pixels(b, nx).any(|k| u[k] < impossible))
+    if let Some(saved) = seeds_only
+        && box_px().any(|k| u[k] < impossible)
     {
+        for (k, v) in box_px().zip(saved) {
+            u[k] = v;
+        }
         for patch in &interior {
             for &k in patch {
-                again[k] = start_value(wv[k]);
+                u[k] = start_value(wv[k]);
             }
         }
-        grow(&mut again);
-        u = again;
+        grow(&mut u);
     }
     lap(&mut t, "unwrapping");
     let (_, u_max) = cal.u_range_deg();
@@ -509,6 +509,7 @@ fn grow_groups(u: &mut [f32], wv: &[f32], boxes: &[[usize; 4]], nx: usize, ny: u
 /// (smallest first), O(1) per pixel, last in first out within a bucket; each pixel
 /// takes the branch `w + 360k` nearest to the mean of its unwrapped 4-neighbours. Only
 /// pixels inside `in_box` grow.
+#[inline(never)]
 fn grow(u: &mut [f32], wv: &[f32], in_box: &[bool], boxes: &[[usize; 4]], nx: usize, ny: usize) {
     let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); 181];
     let mut lowest = 181usize;
