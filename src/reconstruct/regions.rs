@@ -78,6 +78,114 @@ pub fn clusters8(excluded: &[bool], nx: usize, ny: usize) -> Vec<Cluster> {
     out
 }
 
+/// The bounding boxes of [`clusters8`], in the same order (by each cluster's first
+/// pixel in row-major order), found in parallel: the frame is cut into bands of rows,
+/// each band labelled on its own, and clusters that touch across a band's edge (8-
+/// connectivity) merged by union–find. For when only the boxes are needed.
+pub fn cluster_boxes8(excluded: &[bool], nx: usize, ny: usize) -> Vec<[usize; 4]> {
+    use rayon::prelude::*;
+    let bands = (rayon::current_num_threads() * 4).min(ny / 64).max(1);
+    if bands == 1 {
+        return clusters8(excluded, nx, ny)
+            .into_iter()
+            .map(|c| c.bbox)
+            .collect();
+    }
+    let rows = ny.div_ceil(bands);
+    // Per band: its clusters as (first pixel, box) in frame coordinates, and the
+    // cluster (1-based, 0: none) of each pixel of its first and last rows.
+    type Band = (Vec<(usize, [usize; 4])>, Vec<u32>, Vec<u32>);
+    let per_band: Vec<Band> = (0..ny.div_ceil(rows))
+        .into_par_iter()
+        .map(|b| {
+            let (y0, y1) = (b * rows, ((b + 1) * rows).min(ny));
+            let local = clusters8(&excluded[y0 * nx..y1 * nx], nx, y1 - y0);
+            let (mut first_row, mut last_row) = (vec![0u32; nx], vec![0u32; nx]);
+            let last = y1 - y0 - 1;
+            let found = local
+                .iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    if c.bbox[1] == 0 || c.bbox[3] == last {
+                        for &k in &c.pixels {
+                            let (x, y) = (k % nx, k / nx);
+                            if y == 0 {
+                                first_row[x] = i as u32 + 1;
+                            }
+                            if y == last {
+                                last_row[x] = i as u32 + 1;
+                            }
+                        }
+                    }
+                    let bb = c.bbox;
+                    (
+                        c.pixels[0] + y0 * nx,
+                        [bb[0], bb[1] + y0, bb[2], bb[3] + y0],
+                    )
+                })
+                .collect();
+            (found, first_row, last_row)
+        })
+        .collect();
+    // Union–find over all bands' clusters.
+    let offsets: Vec<usize> = per_band
+        .iter()
+        .scan(0, |acc, b| {
+            let o = *acc;
+            *acc += b.0.len();
+            Some(o)
+        })
+        .collect();
+    let total = offsets
+        .last()
+        .map_or(0, |o| o + per_band.last().map_or(0, |b| b.0.len()));
+    let mut parent: Vec<usize> = (0..total).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for b in 0..per_band.len().saturating_sub(1) {
+        let (above, below) = (&per_band[b].2, &per_band[b + 1].1);
+        for x in 0..nx {
+            if above[x] == 0 {
+                continue;
+            }
+            for xx in x.saturating_sub(1)..=(x + 1).min(nx - 1) {
+                if below[xx] != 0 {
+                    let i = offsets[b] + above[x] as usize - 1;
+                    let j = offsets[b + 1] + below[xx] as usize - 1;
+                    let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
+                    parent[ri.max(rj)] = ri.min(rj);
+                }
+            }
+        }
+    }
+    let mut merged: Vec<Option<(usize, [usize; 4])>> = vec![None; total];
+    for (b, band) in per_band.iter().enumerate() {
+        for (i, &(first, bb)) in band.0.iter().enumerate() {
+            let r = root(&mut parent, offsets[b] + i);
+            merged[r] = Some(match merged[r] {
+                None => (first, bb),
+                Some((f, m)) => (
+                    f.min(first),
+                    [
+                        m[0].min(bb[0]),
+                        m[1].min(bb[1]),
+                        m[2].max(bb[2]),
+                        m[3].max(bb[3]),
+                    ],
+                ),
+            });
+        }
+    }
+    let mut out: Vec<(usize, [usize; 4])> = merged.into_iter().flatten().collect();
+    out.sort_unstable_by_key(|&(first, _)| first);
+    out.into_iter().map(|(_, bb)| bb).collect()
+}
+
 /// A box grown by one pixel, clamped to the frame.
 pub fn grown(b: [usize; 4], nx: usize, ny: usize) -> [usize; 4] {
     [
@@ -147,6 +255,33 @@ pub fn flood_from_outside(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The parallel boxes are the sequential clusters' boxes, in the same order: on
+    /// masks whose clusters cross band edges straight, diagonally and as U shapes that
+    /// join below, plus noise.
+    #[test]
+    fn parallel_boxes_equal_the_clusters_boxes() {
+        let (nx, ny) = (300, 1000);
+        let mut ex = vec![true; nx * ny];
+        let mut set = |x: usize, y: usize| ex[y * nx + x] = false;
+        // A tall bar through every band edge, a diagonal line (8-connected only), a U
+        // whose arms meet only at the bottom, and scattered single pixels.
+        (0..ny).for_each(|y| set(10, y));
+        (0..280).for_each(|i| set(20 + i, i));
+        (0..190).for_each(|i| set(20 + i, 400 + 3 * i));
+        for y in 100..900 {
+            set(200, y);
+            set(260, y);
+        }
+        (200..=260).for_each(|x| set(x, 900));
+        for k in 0..400 {
+            let v = (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
+            set((v as usize) % nx, (v as usize / nx) % ny);
+        }
+        let seq: Vec<[usize; 4]> = clusters8(&ex, nx, ny).into_iter().map(|c| c.bbox).collect();
+        assert!(seq.len() > 50);
+        assert_eq!(cluster_boxes8(&ex, nx, ny), seq);
+    }
 
     #[test]
     fn a_ring_encloses_its_centre() {
