@@ -149,17 +149,16 @@ pub fn cluster_boxes8(excluded: &[bool], nx: usize, ny: usize) -> Vec<[usize; 4]
     }
     for b in 0..per_band.len().saturating_sub(1) {
         let (above, below) = (&per_band[b].2, &per_band[b + 1].1);
-        for x in 0..nx {
-            if above[x] == 0 {
+        for (x, &a) in above.iter().enumerate() {
+            if a == 0 {
                 continue;
             }
-            for xx in x.saturating_sub(1)..=(x + 1).min(nx - 1) {
-                if below[xx] != 0 {
-                    let i = offsets[b] + above[x] as usize - 1;
-                    let j = offsets[b + 1] + below[xx] as usize - 1;
-                    let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-                    parent[ri.max(rj)] = ri.min(rj);
-                }
+            let near = &below[x.saturating_sub(1)..=(x + 1).min(nx - 1)];
+            for &c in near.iter().filter(|&&c| c != 0) {
+                let i = offsets[b] + a as usize - 1;
+                let j = offsets[b + 1] + c as usize - 1;
+                let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
+                parent[ri.max(rj)] = ri.min(rj);
             }
         }
     }
