@@ -11,7 +11,7 @@
 
 use crate::grid::Grid;
 use crate::reconstruct::regions::{
-    box_mask, box_pixels, clusters8, flood_from_outside, grown, neighbours4,
+    box_mask, box_pixels, clusters8_par, flood_from_outside, grown, neighbours4,
 };
 use crate::solver::{Cell, HeightSolver, Problem, SolveReport, SolverError};
 use rayon::prelude::*;
@@ -99,7 +99,7 @@ pub struct HeightParams<'a> {
 fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>>) {
     let (nx, ny) = (theta.nx(), theta.ny());
     let mut bg: Vec<bool> = theta.data().par_iter().map(|t| *t <= flat).collect();
-    let clusters = clusters8(&bg, nx, ny);
+    let clusters = clusters8_par(&bg, nx, ny);
     let mut label = vec![0u32; nx * ny];
     for (i, c) in clusters.iter().enumerate() {
         c.pixels.iter().for_each(|&k| label[k] = i as u32 + 1);
@@ -290,7 +290,8 @@ fn solve_feature(
             }
         }
         if valid[c] {
-            let a = slope[c].atan().to_degrees();
+            // α = θ/2 (Eq. 6), read off θ rather than recovered from tan α by atan.
+            let a = theta.data()[k] / 2.0;
             max_alpha = max_alpha.max(a);
             let touches_bg = [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
                 .iter()

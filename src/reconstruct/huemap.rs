@@ -16,7 +16,7 @@ use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
 use crate::reconstruct::lap;
 use crate::reconstruct::regions::{
-    box_mask, box_pixels, cluster_boxes8, flood_from_outside, grown, neighbours4,
+    box_mask, box_pixels, components8, flood_from_outside, grown, neighbours4,
 };
 use rayon::prelude::*;
 
@@ -246,9 +246,9 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     // where the hue *starts* (an apex, a droplet's flat top): around those the hue
     // descent rises on every side (w just above 0), whereas where u merely crosses a
     // multiple of 360° w is just below 360 on one side.
-    let boxes: Vec<[usize; 4]> = cluster_boxes8(&zero_mask, nx, ny)
+    let boxes: Vec<[usize; 4]> = components8(&zero_mask, nx, ny)
         .into_iter()
-        .map(|b| grown(b, nx, ny))
+        .map(|(_, b)| grown(b, nx, ny))
         .collect();
     lap(&mut t, "clusters");
     let in_box = box_mask(&boxes, nx, ny);

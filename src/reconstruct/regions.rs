@@ -78,68 +78,16 @@ pub fn clusters8(excluded: &[bool], nx: usize, ny: usize) -> Vec<Cluster> {
     out
 }
 
-/// The bounding boxes of [`clusters8`], in the same order (by each cluster's first
-/// pixel in row-major order), found in parallel: the frame is cut into bands of rows,
-/// each band labelled on its own, and clusters that touch across a band's edge (8-
-/// connectivity) merged by union–find. For when only the boxes are needed.
-pub fn cluster_boxes8(excluded: &[bool], nx: usize, ny: usize) -> Vec<[usize; 4]> {
-    use rayon::prelude::*;
-    let bands = (rayon::current_num_threads() * 4).min(ny / 64).max(1);
-    if bands == 1 {
-        return clusters8(excluded, nx, ny)
-            .into_iter()
-            .map(|c| c.bbox)
-            .collect();
-    }
-    let rows = ny.div_ceil(bands);
-    // Per band: its clusters as (first pixel, box) in frame coordinates, and the
-    // cluster (1-based, 0: none) of each pixel of its first and last rows.
-    type Band = (Vec<(usize, [usize; 4])>, Vec<u32>, Vec<u32>);
-    let per_band: Vec<Band> = (0..ny.div_ceil(rows))
-        .into_par_iter()
-        .map(|b| {
-            let (y0, y1) = (b * rows, ((b + 1) * rows).min(ny));
-            let local = clusters8(&excluded[y0 * nx..y1 * nx], nx, y1 - y0);
-            let (mut first_row, mut last_row) = (vec![0u32; nx], vec![0u32; nx]);
-            let last = y1 - y0 - 1;
-            let found = local
-                .iter()
-                .enumerate()
-                .map(|(i, c)| {
-                    if c.bbox[1] == 0 || c.bbox[3] == last {
-                        for &k in &c.pixels {
-                            let (x, y) = (k % nx, k / nx);
-                            if y == 0 {
-                                first_row[x] = i as u32 + 1;
-                            }
-                            if y == last {
-                                last_row[x] = i as u32 + 1;
-                            }
-                        }
-                    }
-                    let bb = c.bbox;
-                    (
-                        c.pixels[0] + y0 * nx,
-                        [bb[0], bb[1] + y0, bb[2], bb[3] + y0],
-                    )
-                })
-                .collect();
-            (found, first_row, last_row)
-        })
-        .collect();
-    // Union–find over all bands' clusters.
-    let offsets: Vec<usize> = per_band
-        .iter()
-        .scan(0, |acc, b| {
-            let o = *acc;
-            *acc += b.0.len();
-            Some(o)
-        })
-        .collect();
-    let total = offsets
-        .last()
-        .map_or(0, |o| o + per_band.last().map_or(0, |b| b.0.len()));
-    let mut parent: Vec<usize> = (0..total).collect();
+/// The 8-connected components of the pixels with `excluded[k] == false` as (first
+/// pixel in row-major order, bounding box), sorted by first pixel — the order in which
+/// [`clusters8`] finds them. By runs (Rosenfeld & Pfaltz 1966, run-length variant):
+/// each row's runs of pixels are joined by union–find to the runs of the row above
+/// that they touch (8-connectivity), so the cost is one scan of the frame plus one step
+/// per run, not per pixel.
+pub fn components8(excluded: &[bool], nx: usize, ny: usize) -> Vec<(usize, [usize; 4])> {
+    // Per run: its component node; per node: parent, first pixel and box.
+    let mut parent: Vec<usize> = Vec::new();
+    let mut info: Vec<(usize, [usize; 4])> = Vec::new();
     fn root(p: &mut [usize], mut i: usize) -> usize {
         while p[i] != i {
             p[i] = p[p[i]];
@@ -147,42 +95,100 @@ pub fn cluster_boxes8(excluded: &[bool], nx: usize, ny: usize) -> Vec<[usize; 4]
         }
         i
     }
-    for b in 0..per_band.len().saturating_sub(1) {
-        let (above, below) = (&per_band[b].2, &per_band[b + 1].1);
-        for (x, &a) in above.iter().enumerate() {
-            if a == 0 {
+    // Runs of the previous and the current row: (first column, last column, node).
+    type Run = (usize, usize, usize);
+    let (mut prev, mut cur): (Vec<Run>, Vec<Run>) = (Vec::new(), Vec::new());
+    for y in 0..ny {
+        let row = &excluded[y * nx..(y + 1) * nx];
+        cur.clear();
+        let mut x = 0;
+        while x < nx {
+            // Skip excluded pixels (most of a frame) eight at a time.
+            if x + 8 <= nx && <[bool; 8]>::try_from(&row[x..x + 8]).is_ok_and(|c| c == [true; 8]) {
+                x += 8;
                 continue;
             }
-            let near = &below[x.saturating_sub(1)..=(x + 1).min(nx - 1)];
-            for &c in near.iter().filter(|&&c| c != 0) {
-                let i = offsets[b] + a as usize - 1;
-                let j = offsets[b + 1] + c as usize - 1;
-                let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-                parent[ri.max(rj)] = ri.min(rj);
+            if row[x] {
+                x += 1;
+                continue;
+            }
+            let xs = x;
+            while x < nx && !row[x] {
+                x += 1;
+            }
+            let node = parent.len();
+            parent.push(node);
+            info.push((y * nx + xs, [xs, y, x - 1, y]));
+            cur.push((xs, x - 1, node));
+        }
+        // Join each run to the runs of the row above it touches (columns within one).
+        let mut j = 0;
+        for &(xs, xe, node) in &cur {
+            while j < prev.len() && prev[j].1 + 1 < xs {
+                j += 1;
+            }
+            let mut i = j;
+            while i < prev.len() && prev[i].0 <= xe + 1 {
+                let (ra, rb) = (root(&mut parent, node), root(&mut parent, prev[i].2));
+                if ra != rb {
+                    let (lo, hi) = (ra.min(rb), ra.max(rb));
+                    parent[hi] = lo;
+                    let (f, b) = (info[hi], info[lo]);
+                    info[lo] = (
+                        f.0.min(b.0),
+                        [
+                            f.1[0].min(b.1[0]),
+                            f.1[1].min(b.1[1]),
+                            f.1[2].max(b.1[2]),
+                            f.1[3].max(b.1[3]),
+                        ],
+                    );
+                }
+                i += 1;
             }
         }
+        std::mem::swap(&mut prev, &mut cur);
     }
-    let mut merged: Vec<Option<(usize, [usize; 4])>> = vec![None; total];
-    for (b, band) in per_band.iter().enumerate() {
-        for (i, &(first, bb)) in band.0.iter().enumerate() {
-            let r = root(&mut parent, offsets[b] + i);
-            merged[r] = Some(match merged[r] {
-                None => (first, bb),
-                Some((f, m)) => (
-                    f.min(first),
-                    [
-                        m[0].min(bb[0]),
-                        m[1].min(bb[1]),
-                        m[2].max(bb[2]),
-                        m[3].max(bb[3]),
-                    ],
-                ),
-            });
-        }
-    }
-    let mut out: Vec<(usize, [usize; 4])> = merged.into_iter().flatten().collect();
-    out.sort_unstable_by_key(|&(first, _)| first);
-    out.into_iter().map(|(_, bb)| bb).collect()
+    let mut out: Vec<(usize, [usize; 4])> = (0..parent.len())
+        .filter(|&i| root(&mut parent, i) == i)
+        .map(|i| info[i])
+        .collect();
+    out.sort_unstable_by_key(|c| c.0);
+    out
+}
+
+/// The same clusters as [`clusters8`] — the same pixels in the same breadth-first order,
+/// the same boxes, in the same order — found by [`components8`] and then one
+/// breadth-first search per cluster from its first pixel, the clusters in parallel.
+pub fn clusters8_par(excluded: &[bool], nx: usize, ny: usize) -> Vec<Cluster> {
+    use rayon::prelude::*;
+    components8(excluded, nx, ny)
+        .into_par_iter()
+        .map(|(first, bb)| {
+            // A cluster lies inside its box, so the search never leaves it.
+            let bw = bb[2] - bb[0] + 1;
+            let mut seen = vec![false; bw * (bb[3] - bb[1] + 1)];
+            let at = |x: usize, y: usize| (y - bb[1]) * bw + (x - bb[0]);
+            seen[at(first % nx, first / nx)] = true;
+            let mut pixels = vec![first];
+            let mut i = 0;
+            while i < pixels.len() {
+                let k = pixels[i];
+                i += 1;
+                let (x, y) = (k % nx, k / nx);
+                for yy in y.saturating_sub(1).max(bb[1])..=(y + 1).min(bb[3]) {
+                    for xx in x.saturating_sub(1).max(bb[0])..=(x + 1).min(bb[2]) {
+                        let q = yy * nx + xx;
+                        if !excluded[q] && !seen[at(xx, yy)] {
+                            seen[at(xx, yy)] = true;
+                            pixels.push(q);
+                        }
+                    }
+                }
+            }
+            Cluster { pixels, bbox: bb }
+        })
+        .collect()
 }
 
 /// A box grown by one pixel, clamped to the frame.
@@ -255,16 +261,15 @@ pub fn flood_from_outside(
 mod tests {
     use super::*;
 
-    /// The parallel boxes are the sequential clusters' boxes, in the same order: on
-    /// masks whose clusters cross band edges straight, diagonally and as U shapes that
-    /// join below, plus noise.
+    /// The run-based components and the parallel clusters equal the sequential
+    /// clusters (pixels in the same order, boxes, cluster order) on masks with a bar
+    /// through the whole frame, an 8-connected diagonal, U shapes whose arms join only
+    /// at the bottom (and an upside-down one), a ring, and noise.
     #[test]
-    fn parallel_boxes_equal_the_clusters_boxes() {
+    fn runs_and_parallel_clusters_equal_the_sequential_clusters() {
         let (nx, ny) = (300, 1000);
         let mut ex = vec![true; nx * ny];
         let mut set = |x: usize, y: usize| ex[y * nx + x] = false;
-        // A tall bar through every band edge, a diagonal line (8-connected only), a U
-        // whose arms meet only at the bottom, and scattered single pixels.
         (0..ny).for_each(|y| set(10, y));
         (0..280).for_each(|i| set(20 + i, i));
         (0..190).for_each(|i| set(20 + i, 400 + 3 * i));
@@ -273,13 +278,36 @@ mod tests {
             set(260, y);
         }
         (200..=260).for_each(|x| set(x, 900));
+        for y in 300..700 {
+            set(120, y);
+            set(180, y);
+        }
+        (120..=180).for_each(|x| set(x, 300));
+        for t in 0..360 {
+            let a = (t as f64).to_radians();
+            set(
+                (70.0 + 30.0 * a.cos()) as usize,
+                (950.0 + 30.0 * a.sin()) as usize,
+            );
+        }
         for k in 0..400 {
             let v = (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
             set((v as usize) % nx, (v as usize / nx) % ny);
         }
-        let seq: Vec<[usize; 4]> = clusters8(&ex, nx, ny).into_iter().map(|c| c.bbox).collect();
+        let seq = clusters8(&ex, nx, ny);
         assert!(seq.len() > 50);
-        assert_eq!(cluster_boxes8(&ex, nx, ny), seq);
+        let comps = components8(&ex, nx, ny);
+        assert_eq!(comps.len(), seq.len());
+        for (c, s) in comps.iter().zip(&seq) {
+            assert_eq!(*c, (s.pixels[0], s.bbox));
+        }
+        let par = clusters8_par(&ex, nx, ny);
+        for (p, s) in par.iter().zip(&seq) {
+            assert_eq!(p.bbox, s.bbox);
+            assert_eq!(p.pixels, s.pixels);
+        }
+        assert!(components8(&[true; 64], 8, 8).is_empty());
+        assert_eq!(components8(&[false; 6], 3, 2), vec![(0, [0, 0, 2, 1])]);
     }
 
     #[test]
