@@ -2,7 +2,9 @@
 //! the few pixels that are not flat background and leave the rest of the frame alone.
 //!
 //! * [`clusters8`] – 8-connected clusters of the pixels a mask does not exclude, with
-//!   their bounding boxes.
+//!   their bounding boxes (breadth-first, sequential: the reference);
+//!   [`components8`] – the same clusters' first pixels and boxes by runs (fast);
+//!   [`clusters8_par`] – the same clusters as `clusters8`, searched in parallel.
 //! * [`flood_from_outside`] – inside the union of boxes, the mask pixels connected
 //!   through mask pixels to the mask outside every box (or to the frame border): the
 //!   part of the background that reaches into the boxes.
