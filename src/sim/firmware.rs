@@ -122,6 +122,10 @@ struct Axis {
     alert_due: Option<(&'static str, Flags)>,
     faults: Flags,
     load: f64,
+    /// Positioning noise of the last landing, µsteps: replaced at each landing, not
+    /// added up, so landing again on the same target (even by a repeated command that
+    /// does not move the motor) gives the same true tilt.
+    noise: f64,
     offset: f64,
 }
 
@@ -151,6 +155,7 @@ impl Firmware {
             alert_due: None,
             faults: Flags::default(),
             load: 0.0,
+            noise: 0.0,
             offset: params.power_on_offset_usteps,
         };
         Self {
@@ -181,9 +186,10 @@ impl Firmware {
     /// A power cycle: the reference is lost, motion stops, faults clear.
     pub fn power_cycle(&mut self) {
         for a in &mut self.axes {
-            a.offset += a.pos;
+            a.offset += a.pos + a.noise;
             a.pos = 0.0;
             a.load = 0.0;
+            a.noise = 0.0;
             a.target = 0;
             a.homed = false;
             a.motion = None;
@@ -195,7 +201,7 @@ impl Firmware {
     pub fn true_tilt_deg(&mut self, axis: u8, now_s: f64) -> f64 {
         let _ = self.advance(now_s);
         match self.axes.get((axis as usize).wrapping_sub(1)) {
-            Some(a) => (a.load + a.offset) / self.params.usteps_per_deg as f64,
+            Some(a) => (a.load + a.noise + a.offset) / self.params.usteps_per_deg as f64,
             None => f64::NAN,
         }
     }
@@ -427,7 +433,7 @@ impl Firmware {
         for &k in idx {
             let a = &mut self.axes[k];
             // The reference switch sits where the true tilt is 0.
-            let to = a.pos - (a.load + a.offset);
+            let to = a.pos - (a.load + a.noise + a.offset);
             a.motion = Some(Motion {
                 profile: Profile::Trapezoid {
                     from: a.pos,
@@ -574,12 +580,13 @@ impl Firmware {
                             // lower side of the dead band, where upward approaches leave it.
                             a.pos = 0.0;
                             a.load = -half_band;
+                            a.noise = 0.0;
                             a.offset = half_band;
                             a.target = 0;
                             a.homed = true;
                             a.alert_due = Some(("HOMED", Flags::default()));
                         } else {
-                            a.load += z * noise;
+                            a.noise = z * noise;
                             a.alert_due = Some(("MOVED", Flags::default()));
                         }
                         a.settle_until = t_end + settle;
@@ -675,6 +682,37 @@ mod tests {
         }
         // Always approached from below: same true position every time.
         assert!((tilts[0] - tilts[1]).abs() < 1e-12 && (tilts[1] - tilts[2]).abs() < 1e-12);
+    }
+
+    /// Positioning noise belongs to the landing, not to the history: moves that stay
+    /// inside the backlash dead band (a host's small corrections, or a retried approach)
+    /// do not add noise up, so landing again on the same target gives the same tilt.
+    #[test]
+    fn noise_does_not_add_up_inside_the_dead_band() {
+        let mut fw = Firmware::new(StageParams::default(), MotionFaults::default(), 3);
+        send(&mut fw, "/1 1 home", 0.0);
+        send(&mut fw, "/2 1 move abs 10000", 10.0);
+        // Up past the band, leaving the load at 10010 µsteps: the middle of the bands
+        // of both 10000 and 10020 (±20), between which the stage then goes back and
+        // forth without ever pushing the load.
+        send(&mut fw, "/3 1 move abs 10030", 20.0);
+        let mut landings = Vec::new();
+        for (i, t) in (4..24).zip((30..).step_by(20)) {
+            send(&mut fw, &format!("/{i} 1 move abs 10000"), t as f64);
+            landings.push(fw.true_tilt_deg(1, t as f64 + 10.0));
+            send(
+                &mut fw,
+                &format!("/{} 1 move abs 10020", i + 20),
+                t as f64 + 10.0,
+            );
+        }
+        assert!(landings.iter().all(|&l| l == landings[0]), "{landings:?}");
+        // The load at 10010 plus the homing offset of half the band, plus noise.
+        assert!(
+            (landings[0] * 20_000.0 - 10_030.0).abs() < 6.0,
+            "{}",
+            landings[0]
+        );
     }
 
     #[test]
