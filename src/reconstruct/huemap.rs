@@ -168,19 +168,7 @@ impl PixelRule {
                 let (rr, gg, bb) = (red[i], green[i], blue[i]);
                 let finite = rr.is_finite() & gg.is_finite() & bb.is_finite();
                 let clipped = (rr >= self.clip) | (gg >= self.clip) | (bb >= self.clip);
-                let max = rr.max(gg).max(bb);
-                let min = rr.min(gg).min(bb);
-                let ch = max - min;
-                let (num, off) = if max == rr {
-                    (gg - bb, 0.0)
-                } else if max == gg {
-                    (bb - rr, 2.0)
-                } else {
-                    (rr - gg, 4.0)
-                };
-                let h = 60.0 * (num / ch + off);
-                let h = if h < 0.0 { h + 360.0 } else { h };
-                let h = if ch > 0.0 { h } else { 0.0 };
+                let (h, ch, max) = hue_fast(rr, gg, bb);
                 let dark = max < self.dark;
                 let low = (ch <= 0.0) | (ch < self.sat * max);
                 let d = self.origin_deg - h;
