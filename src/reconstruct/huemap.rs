@@ -149,6 +149,8 @@ impl PixelRule {
             return;
         }
         const L: usize = 8;
+        // (Zipping all four outputs' lane chunks instead of slicing r and z by `done`
+        // measured ~20 % slower on the hue pass.)
         let mut blocks = px.chunks_exact(L).zip(w.chunks_exact_mut(L));
         let mut done = 0;
         for (c, w) in &mut blocks {

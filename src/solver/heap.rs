@@ -1,7 +1,7 @@
 //! An indexed `D`-ary min-heap of cells with their tentative heights stored inline, with
 //! decrease-key, for fast marching: every cell is in the heap at most once, so a march
 //! pops exactly the cells it accepts (no stale entries), and the heap also remembers
-//! which cells are final (accepted, or marked so by the caller), so a march needs no
+//! which cells are final (accepted, or flagged so by the caller), so a march needs no
 //! separate state or tentative-height array.
 //!
 //! Layout choices, each measured on the 256² march (BENCHMARKS.md): keys live next to
@@ -70,15 +70,8 @@ impl<const D: usize> IndexedHeap<D> {
         }
     }
 
-    /// Marks cell `q`, not in the heap, as final: [`Self::tentative`] gives −∞ for it.
-    #[inline]
-    pub fn mark_final(&mut self, q: usize) {
-        debug_assert!(self.pos[q] >= FINAL);
-        self.pos[q] = FINAL;
-    }
-
     /// The cell's tentative key: +∞ before it was pushed, its key while in the heap,
-    /// −∞ once final (popped or marked).
+    /// −∞ once final (flagged at construction, or popped).
     #[inline]
     pub fn tentative(&self, q: usize) -> f64 {
         match self.pos[q] {
@@ -212,8 +205,10 @@ mod tests {
         dec: &[(usize, f64)],
     ) -> Result<(), TestCaseError> {
         let mut u = keys.to_vec();
-        let mut h = IndexedHeap::<D>::new(u.len() + 1);
-        h.mark_final(u.len());
+        // One more cell than keys, final from the start; built both ways.
+        let mut flags = vec![false; u.len() + 1];
+        flags[u.len()] = true;
+        let mut h = IndexedHeap::<D>::with_final(&flags, u.len().is_multiple_of(2));
         prop_assert_eq!(h.tentative(u.len()), f64::NEG_INFINITY);
         prop_assert_eq!(h.tentative(0), f64::INFINITY);
         for (k, &key) in u.iter().enumerate() {

@@ -133,17 +133,15 @@ impl Problem<'_> {
         // A branch-free scan first (in parallel on large grids); the position only on
         // failure, the first in row-major order either way.
         let bad = |(&s, &c): (&f64, &Cell)| c == Cell::Unknown && !(0.0..=f64::MAX).contains(&s);
+        let scan = |s: &[f64], c: &[Cell]| s.iter().zip(c).fold(false, |acc, sc| acc | bad(sc));
         let any_bad = if n >= 1 << 20 {
             use rayon::prelude::*;
             self.slope
                 .par_chunks(1 << 16)
                 .zip(self.cells.par_chunks(1 << 16))
-                .any(|(s, c)| s.iter().zip(c).fold(false, |acc, sc| acc | bad(sc)))
+                .any(|(s, c)| scan(s, c))
         } else {
-            self.slope
-                .iter()
-                .zip(self.cells)
-                .fold(false, |acc, sc| acc | bad(sc))
+            scan(self.slope, self.cells)
         };
         if any_bad && let Some(k) = self.slope.iter().zip(self.cells).position(bad) {
             return Err(SolverError::BadSlope {
