@@ -65,18 +65,26 @@ fn noise_grows_the_error_no_more_than_the_lipschitz_bound() {
 
 /// The equation scales: tan α → k·tan α gives h → k·h, so the relative error is the
 /// same at α0 = 0.01° and 30° as at 1° (the paper's 2.3 % / 1.0 % at 1° / 10° is not a
-/// property of the equation).
+/// property of the equation). Up to the input's rounding: the order 1–2 marching kernel
+/// keeps tan α in single precision (relative 2⁻²⁴), and the solution is Lipschitz in
+/// the slope with constant `reach_um`, so each scale's relative error may move by at
+/// most `reach_um · 2⁻²⁴ · max tan α / peak` (~1e-7; the f64 solvers agree to 1e-9).
 #[test]
 fn the_relative_error_does_not_depend_on_the_slope_scale() {
     let base = paper_trig(96, 1.0);
+    let rounding = |c: &Case| {
+        let max_slope = c.slope.iter().fold(0.0f64, |m, &f| m.max(f.abs()));
+        c.reach_um * max_slope * f64::from(f32::EPSILON) / 2.0 / c.peak_um
+    };
     for name in SOLVER_NAMES {
         let e1 = base.errors(&solve(name, &base, &base.slope)).0;
         for a0 in [0.01, 30.0] {
             let c = paper_trig(96, a0);
             let e = c.errors(&solve(name, &c, &c.slope)).0;
+            let bound = 1e-9 * e1 + rounding(&base) + rounding(&c);
             assert!(
-                (e - e1).abs() <= 1e-9 * e1,
-                "{name}: α0 = {a0}° gives {e}, 1° gives {e1}"
+                (e - e1).abs() <= bound,
+                "{name}: α0 = {a0}° gives {e}, 1° gives {e1} (bound {bound})"
             );
         }
     }

@@ -4,6 +4,11 @@
 //! which cells are final (accepted, or flagged so by the caller), so a march needs no
 //! separate state or tentative-height array.
 //!
+//! Where each cell's heap position is kept is the caller's choice ([`Positions`]): a
+//! table of its own (`Vec<u32>`), or a field inside the caller's per-cell records, so
+//! that a march reads a neighbour's height, slope and heap position from one cache line
+//! (measured at 4096², where the march waits on memory).
+//!
 //! Layout choices, each measured on the 256² march (BENCHMARKS.md): keys live next to
 //! the cell index, so sifting reads contiguous memory instead of chasing the height
 //! array (the indirect version spent ~40 % of the march in `sift_down`); 4 children per
@@ -12,10 +17,29 @@
 //! 8 children is found by a branch-free tournament (7 % fewer instructions, ~7 % less
 //! time).
 
-/// Not in the heap and not final.
-const FAR: u32 = u32::MAX;
-/// Final: accepted, or excluded by the caller.
-const FINAL: u32 = u32::MAX - 1;
+/// Position code of a cell not in the heap and not final.
+pub const FAR: u32 = u32::MAX;
+/// Position code of a final cell: accepted, or excluded by the caller.
+pub const FINAL: u32 = u32::MAX - 1;
+
+/// Per-cell heap positions: [`FAR`], [`FINAL`] or the cell's index in the heap.
+pub trait Positions {
+    /// The position code of cell `q`.
+    fn get(&self, q: usize) -> u32;
+    /// Sets the position code of cell `q`.
+    fn set(&mut self, q: usize, code: u32);
+}
+
+impl Positions for Vec<u32> {
+    #[inline(always)]
+    fn get(&self, q: usize) -> u32 {
+        self[q]
+    }
+    #[inline(always)]
+    fn set(&mut self, q: usize, code: u32) {
+        self[q] = code;
+    }
+}
 
 #[derive(Debug, Clone, Copy)]
 struct Entry {
@@ -32,11 +56,12 @@ pub struct Popped {
     pub key: f64,
 }
 
-/// The heap, `D`-ary (`D` children per node, a power of two; 8 by default).
+/// The heap, `D`-ary (`D` children per node, a power of two; 8 by default), keeping
+/// positions in `P`.
 #[derive(Debug)]
-pub struct IndexedHeap<const D: usize = 8> {
+pub struct IndexedHeap<const D: usize = 8, P: Positions = Vec<u32>> {
     heap: Vec<Entry>,
-    pos: Vec<u32>,
+    pos: P,
 }
 
 impl<const D: usize> IndexedHeap<D> {
@@ -69,12 +94,41 @@ impl<const D: usize> IndexedHeap<D> {
             },
         }
     }
+}
+
+impl<const D: usize, P: Positions> IndexedHeap<D, P> {
+    /// An empty heap over the caller's position table, whose codes must all be [`FAR`]
+    /// or [`FINAL`]; cell indices must fit below [`FINAL`].
+    pub fn with_positions(pos: P) -> Self {
+        const { assert!(D >= 2 && D.is_power_of_two(), "D must be a power of two") };
+        Self {
+            heap: Vec::new(),
+            pos,
+        }
+    }
+
+    /// The position table (read access to the caller's records).
+    #[inline(always)]
+    pub fn positions(&self) -> &P {
+        &self.pos
+    }
+
+    /// The position table, writable: the caller may change anything but the codes.
+    #[inline(always)]
+    pub fn positions_mut(&mut self) -> &mut P {
+        &mut self.pos
+    }
+
+    /// Gives the position table back.
+    pub fn into_positions(self) -> P {
+        self.pos
+    }
 
     /// The cell's tentative key: +∞ before it was pushed, its key while in the heap,
     /// −∞ once final (flagged at construction, or popped).
     #[inline]
     pub fn tentative(&self, q: usize) -> f64 {
-        match self.pos[q] {
+        match self.pos.get(q) {
             FAR => f64::INFINITY,
             FINAL => f64::NEG_INFINITY,
             i => self.heap[i as usize].key,
@@ -85,12 +139,13 @@ impl<const D: usize> IndexedHeap<D> {
     /// not be final.
     #[inline]
     pub fn push_or_decrease(&mut self, q: usize, key: f64) {
-        debug_assert!(self.pos[q] != FINAL);
-        let i = if self.pos[q] == FAR {
+        let code = self.pos.get(q);
+        debug_assert!(code != FINAL);
+        let i = if code == FAR {
             self.heap.push(Entry { key, q: q as u32 });
             self.heap.len() - 1
         } else {
-            let i = self.pos[q] as usize;
+            let i = code as usize;
             self.heap[i].key = key;
             i
         };
@@ -102,7 +157,7 @@ impl<const D: usize> IndexedHeap<D> {
     pub fn pop(&mut self) -> Option<Popped> {
         let top = *self.heap.first()?;
         let last = self.heap.pop().expect("non-empty");
-        self.pos[top.q as usize] = FINAL;
+        self.pos.set(top.q as usize, FINAL);
         if !self.heap.is_empty() {
             self.sift_down(last);
         }
@@ -122,11 +177,11 @@ impl<const D: usize> IndexedHeap<D> {
                 break;
             }
             self.heap[i] = p;
-            self.pos[p.q as usize] = i as u32;
+            self.pos.set(p.q as usize, i as u32);
             i = parent;
         }
         self.heap[i] = e;
-        self.pos[e.q as usize] = i as u32;
+        self.pos.set(e.q as usize, i as u32);
     }
 
     /// The smallest of the `D` children from `first` (all present) and its key: a
@@ -187,11 +242,11 @@ impl<const D: usize> IndexedHeap<D> {
             }
             let ce = self.heap[c];
             self.heap[i] = ce;
-            self.pos[ce.q as usize] = i as u32;
+            self.pos.set(ce.q as usize, i as u32);
             i = c;
         }
         self.heap[i] = e;
-        self.pos[e.q as usize] = i as u32;
+        self.pos.set(e.q as usize, i as u32);
     }
 }
 

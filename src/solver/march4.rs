@@ -1,31 +1,118 @@
 //! The 4-neighbour fast-marching kernel of first and second order (Sethian 1996;
 //! second-order one-sided differences after Sethian 1999), specialised for speed: the
-//! scheme and the results are exactly those of the general [`super::fmm`] update, which
-//! this replaces for [`super::fmm::Stencil::Four`] at orders 1 and 2.
+//! scheme is that of the general [`super::fmm`] update, which this replaces for
+//! [`super::fmm::Stencil::Four`] at orders 1 and 2, and the results are the general
+//! march's bit for bit on the slopes rounded to single precision (the kernel keeps
+//! tan α as f32: a relative change of at most 6·10⁻⁸, far below any discretisation error
+//! here; every height and every update is f64).
 //!
 //! What makes it fast: the grid is padded by two ghost cells on every side, so no
 //! neighbour access can leave the grid; the cell state is folded into two heights —
 //! `known` (the accepted height, +∞ while not accepted, 0 on the reference) and the
 //! heap's tentative height (−∞ once a cell can no longer change: accepted, reference,
 //! outside or ghost) — so the upwind choice and the causality tests are plain
-//! comparisons, and no state array is needed; `s·tan α` sits next to the height, so
-//! the update reads one cache line per neighbour (on large grids the march waits on
-//! memory, not arithmetic). On grids of a million cells or more the set-up, the seeding
+//! comparisons, and no state array is needed; tan α and, on grids from 2¹⁸ cells, the
+//! heap position sit next to the height in one 16-byte slot, so the update reads one
+//! cache line per neighbour (on large grids the march waits on memory, not
+//! arithmetic). On grids of a million cells or more the set-up, the seeding
 //! and the copy-out run on all of rayon's threads (same result; the march itself is one
 //! sequential loop).
 //!
 //! Units: heights µm, spacing µm, slopes dimensionless.
 
 use super::fmm::causal_root;
-use super::heap::IndexedHeap;
+use super::heap::{FAR, FINAL, IndexedHeap, Positions};
 use super::{Cell, Problem};
 use rayon::prelude::*;
 
-/// A padded cell: its accepted height and `s·tan α`.
+/// A padded cell, 16 bytes: its accepted height, its slope tan α in single precision
+/// and its heap position (a [`FAR`] / [`FINAL`] code or its index in the heap), so the
+/// march reads all three of a neighbour from one cache line.
 #[derive(Debug, Clone, Copy)]
 struct Slot {
     known: f64,
-    rhs: f64,
+    slope: f32,
+    pos: u32,
+}
+
+/// Where the kernel keeps the heap positions: in the slots ([`Inline`]) or in a table
+/// of their own ([`Table`]).
+trait Layout: Positions + Sized {
+    /// Takes the set-up slots (their `pos` fields hold the initial codes).
+    fn new(slots: Vec<Slot>, par: bool) -> Self;
+    fn slots(&self) -> &[Slot];
+    fn slots_mut(&mut self) -> &mut [Slot];
+    fn into_slots(self) -> Vec<Slot>;
+}
+
+/// Positions inside the slots: one cache line per neighbour.
+struct Inline(Vec<Slot>);
+
+impl Positions for Inline {
+    #[inline(always)]
+    fn get(&self, q: usize) -> u32 {
+        self.0[q].pos
+    }
+    #[inline(always)]
+    fn set(&mut self, q: usize, code: u32) {
+        self.0[q].pos = code;
+    }
+}
+
+impl Layout for Inline {
+    fn new(slots: Vec<Slot>, _par: bool) -> Self {
+        Self(slots)
+    }
+    #[inline(always)]
+    fn slots(&self) -> &[Slot] {
+        &self.0
+    }
+    #[inline(always)]
+    fn slots_mut(&mut self) -> &mut [Slot] {
+        &mut self.0
+    }
+    fn into_slots(self) -> Vec<Slot> {
+        self.0
+    }
+}
+
+/// Positions in a compact table beside the slots.
+struct Table {
+    slots: Vec<Slot>,
+    pos: Vec<u32>,
+}
+
+impl Positions for Table {
+    #[inline(always)]
+    fn get(&self, q: usize) -> u32 {
+        self.pos[q]
+    }
+    #[inline(always)]
+    fn set(&mut self, q: usize, code: u32) {
+        self.pos[q] = code;
+    }
+}
+
+impl Layout for Table {
+    fn new(slots: Vec<Slot>, par: bool) -> Self {
+        let pos = if par {
+            slots.par_iter().map(|s| s.pos).collect()
+        } else {
+            slots.iter().map(|s| s.pos).collect()
+        };
+        Self { slots, pos }
+    }
+    #[inline(always)]
+    fn slots(&self) -> &[Slot] {
+        &self.slots
+    }
+    #[inline(always)]
+    fn slots_mut(&mut self) -> &mut [Slot] {
+        &mut self.slots
+    }
+    fn into_slots(self) -> Vec<Slot> {
+        self.slots
+    }
 }
 
 /// Ghost cells on each side (the second-order stencil reaches two cells).
@@ -69,8 +156,8 @@ fn coeffs((u1, u2): (f64, f64), order: u8) -> (f64, f64) {
 /// available, lowering the order when it has no causal root, and the one-axis update when
 /// no two-axis root is causal (the same branches as the general update).
 #[inline(always)]
-fn update(known: &[Slot], q: usize, w: usize, order: u8) -> f64 {
-    let rhs = known[q].rhs;
+fn update(known: &[Slot], q: usize, w: usize, order: u8, s: f64) -> f64 {
+    let rhs = s * f64::from(known[q].slope);
     let x = upwind(known, q, 1);
     let y = upwind(known, q, w);
     let one = |(a, b): (f64, f64), u1: f64| fmax((b + rhs) / a, u1);
@@ -125,6 +212,14 @@ fn filled<T: Copy + Send + Sync>(m: usize, x: T, par: bool) -> Vec<T> {
     }
 }
 
+/// Grids with at least this many cells keep the heap positions inside the slots
+/// ([`Inline`]), smaller ones in a table of their own ([`Table`]). Measured with
+/// `fmm_profile` on one core (best of several hundred solves): at 256² the compact table is
+/// ~5 % faster (the whole grid sits in L2 and the heap's position writes stay dense),
+/// from 512² on the inline positions win (3 % at 512², 4 % at 1024², 19 % at 4096², where
+/// each neighbour then costs one cache line instead of two).
+const INLINE_MIN_CELLS: usize = 1 << 18;
+
 /// Marches `p` (already validated) at `order` 1 or 2 with a `D`-ary heap; `store` rounds
 /// each new value as the solver's storage would. Returns the heights on the problem's
 /// grid (NaN where not reached or outside, 0 on the reference), the number of accepted
@@ -134,14 +229,28 @@ pub(super) fn march<const D: usize>(
     order: u8,
     store: impl Fn(f64) -> f64 + Sync,
 ) -> (Vec<f64>, usize, usize) {
+    if (p.nx + 2 * PAD) * (p.ny + 2 * PAD) >= INLINE_MIN_CELLS {
+        march_in::<D, Inline>(p, order, store)
+    } else {
+        march_in::<D, Table>(p, order, store)
+    }
+}
+
+/// [`march`] with the position layout `L`.
+fn march_in<const D: usize, L: Layout>(
+    p: &Problem,
+    order: u8,
+    store: impl Fn(f64) -> f64 + Sync,
+) -> (Vec<f64>, usize, usize) {
     let (nx, ny) = (p.nx, p.ny);
     let w = nx + 2 * PAD;
     let m = w * (ny + 2 * PAD);
     let par = m >= PAR_MIN_CELLS;
-    // Final cells (ghost, reference, outside) carry rhs = −1 until the heap knows them.
+    // Ghost, reference and outside cells are final from the start.
     let ghost = Slot {
         known: f64::INFINITY,
-        rhs: -1.0,
+        slope: 0.0,
+        pos: FINAL,
     };
     let mut known = filled(m, ghost, par);
     for_rows(&mut known, w, par, |jj, row| {
@@ -153,25 +262,20 @@ pub(super) fn march<const D: usize>(
                 match c {
                     Cell::Reference => slot.known = 0.0,
                     Cell::Outside => {}
-                    Cell::Unknown => slot.rhs = p.spacing_um * f,
+                    Cell::Unknown => {
+                        slot.slope = f as f32;
+                        slot.pos = FAR;
+                    }
                 }
             }
         }
         0usize
     });
-    // The heap holds the tentative heights and knows which cells are final: ghosts,
-    // reference and outside cells from the start, accepted cells as they are popped.
-    let is_final: Vec<bool> = if par {
-        known.par_iter().map(|c| c.rhs < 0.0).collect()
-    } else {
-        known.iter().map(|c| c.rhs < 0.0).collect()
-    };
-    let mut heap = IndexedHeap::<D>::with_final(&is_final, par);
-    drop(is_final);
     // Seed: unknown cells next to the reference, pushed in row-major order.
     // Found on the problem's one-byte cell roles, 32 cells at a time: a stretch of
     // unknown cells with no reference above, below or beside it (most of a grid) is
     // passed over after three slice scans instead of being looked at cell by cell.
+    let sp = p.spacing_um;
     let seeds_of_row = |j: usize| -> Vec<(usize, f64)> {
         let row = &p.cells[j * nx..(j + 1) * nx];
         let up = (j > 0).then(|| &p.cells[(j - 1) * nx..j * nx]);
@@ -204,7 +308,7 @@ pub(super) fn march<const D: usize>(
                         || is_ref(up, i)
                         || is_ref(down, i))
                 {
-                    seeds.push((q0 + i, store(update(&known, q0 + i, w, order))));
+                    seeds.push((q0 + i, store(update(&known, q0 + i, w, order, sp))));
                 }
             }
         }
@@ -215,24 +319,26 @@ pub(super) fn march<const D: usize>(
     } else {
         (0..ny).map(seeds_of_row).collect()
     };
+    let mut heap = IndexedHeap::<D, L>::with_positions(L::new(known, par));
     for (q, v) in seeds.into_iter().flatten() {
         heap.push_or_decrease(q, v);
     }
     let mut accepted = 0;
     while let Some(c) = heap.pop() {
-        known[c.q].known = c.key;
+        heap.positions_mut().slots_mut()[c.q].known = c.key;
         accepted += 1;
         for r in [c.q + 1, c.q - 1, c.q + w, c.q - w] {
             let t = heap.tentative(r);
             if t == f64::NEG_INFINITY {
                 continue;
             }
-            let v = store(update(&known, r, w, order));
+            let v = store(update(heap.positions().slots(), r, w, order, sp));
             if v < t {
                 heap.push_or_decrease(r, v);
             }
         }
     }
+    let known = heap.into_positions().into_slots();
     let mut out = filled(nx * ny, f64::NAN, par);
     let unreached = for_rows(&mut out, nx, par, |j, row| {
         let from = &known[(j + PAD) * w + PAD..][..nx];
@@ -247,4 +353,38 @@ pub(super) fn march<const D: usize>(
         unreached
     });
     (out, accepted, unreached)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::cases::paper_trig;
+
+    #[test]
+    fn both_position_layouts_march_the_same() {
+        // A non-square grid with holes: the layouts differ only in where the heap keeps
+        // its positions, so heights and counts must agree bit for bit at both orders.
+        let (nx, ny) = (70, 61);
+        let c = paper_trig(70, 2.0);
+        let mut cells = c.cells[..nx * ny].to_vec();
+        for k in (0..cells.len()).step_by(29) {
+            cells[k] = Cell::Outside;
+        }
+        let p = Problem {
+            nx,
+            ny,
+            spacing_um: c.spacing_um,
+            slope: &c.slope[..nx * ny],
+            cells: &cells,
+        };
+        for order in 1..=2 {
+            let (a, na, ua) = march_in::<8, Inline>(&p, order, |v| v);
+            let (b, nb, ub) = march_in::<8, Table>(&p, order, |v| v);
+            assert_eq!((na, ua), (nb, ub));
+            assert!(na > 1000);
+            for (x, y) in a.iter().zip(&b) {
+                assert!(x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()));
+            }
+        }
+    }
 }
