@@ -83,7 +83,7 @@ fn numerical() {
 
 fn numerical_one_core() {
     let solvers = [
-        "fsm1", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fmm2dc1", "fmm2dc2",
+        "fsm1", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fmm2dc1", "fmm2dc2", "fmm2dc3",
     ];
     let mut csv = String::from("solver,n,alpha0_deg,max_err_pct,rms_err_pct,time_ms\n");
     let mut rows: Vec<(String, usize, f64)> = Vec::new();
@@ -94,7 +94,12 @@ fn numerical_one_core() {
         for &a0 in alphas {
             let c = paper_trig(n, a0);
             for name in solvers {
-                if n == 4096 && matches!(name, "fmm3" | "msfm1" | "msfm2" | "msfm3" | "fmm2dc2") {
+                if n == 4096
+                    && matches!(
+                        name,
+                        "fmm3" | "msfm1" | "msfm2" | "msfm3" | "fmm2dc2" | "fmm2dc3"
+                    )
+                {
                     continue;
                 }
                 let s = by_name(name).unwrap();

@@ -9,8 +9,8 @@ use oneshot_brdf::solver::cases::{Case, NoisePattern, cone, paper_trig, pyramid}
 use oneshot_brdf::solver::fmm::{FastMarching, Stencil};
 use oneshot_brdf::solver::{HeightSolver, Problem, by_name};
 
-const SOLVERS: [&str; 9] = [
-    "fsm1", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fmm2dc1", "fmm2dc2",
+const SOLVERS: [&str; 10] = [
+    "fsm1", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fmm2dc1", "fmm2dc2", "fmm2dc3",
 ];
 
 fn solve(name: &str, c: &Case, slope: &[f64]) -> Vec<f64> {

@@ -65,8 +65,9 @@ struct Args {
     /// Output folder.
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: PathBuf,
-    /// Height solver: auto (fmm2 for images, fmm2dc1 for exact angle fields: the
-    /// benchmark's best for each), fmm2dc1, fmm2dc2, fmm2, fmm1, fsm1, msfm1-2, and
+    /// Height solver: auto (fmm2 for images, fmm2dc2 for exact angle fields: the
+    /// benchmark's best for each), fmm2dcN (N = 1-10 defect corrections), fmm2, fmm1,
+    /// fsm1, msfm1-2, and
     /// the unstable third-order fmm3 and msfm3 (comparison only); dnn, the paper's
     /// network (20 000 Adam iterations, minutes per feature, a progress bar shows the
     /// loss) or dnn:N (N iterations); dnn-c2f or dnn-c2f:N, the same network trained 95 % of

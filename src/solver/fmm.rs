@@ -46,22 +46,25 @@ pub struct FastMarching {
 
 const FAR: u8 = 0;
 const TRIAL: u8 = 1;
-const KNOWN: u8 = 2;
-const OUT: u8 = 3;
+pub(super) const KNOWN: u8 = 2;
+pub(super) const OUT: u8 = 3;
 /// Known reference cell (h = 0); used like an accepted cell, also as a further point of
 /// the higher-order stencils (excluding it there was measured to be worse).
-const REF: u8 = 4;
+pub(super) const REF: u8 = 4;
 
-struct Grid<'a> {
-    nx: isize,
-    ny: isize,
-    u: &'a [f64],
-    state: &'a [u8],
+/// A height field with a state per cell, as the general march and the defect
+/// correction read it.
+pub(super) struct Grid<'a> {
+    pub(super) nx: isize,
+    pub(super) ny: isize,
+    pub(super) u: &'a [f64],
+    pub(super) state: &'a [u8],
 }
 
 impl Grid<'_> {
+    /// The height at (x, y) if that cell is accepted or reference.
     #[inline]
-    fn known(&self, x: isize, y: isize) -> Option<f64> {
+    pub(super) fn known(&self, x: isize, y: isize) -> Option<f64> {
         if x < 0 || y < 0 || x >= self.nx || y >= self.ny {
             return None;
         }
@@ -71,7 +74,14 @@ impl Grid<'_> {
 
     /// The one-sided coefficients (a, b, u₁) of the best upwind side along (dx, dy).
     #[inline]
-    fn axis(&self, x: isize, y: isize, dx: isize, dy: isize, order: u8) -> Option<(f64, f64, f64)> {
+    pub(super) fn axis(
+        &self,
+        x: isize,
+        y: isize,
+        dx: isize,
+        dy: isize,
+        order: u8,
+    ) -> Option<(f64, f64, f64)> {
         let side = |s: isize| {
             let u1 = self.known(x + s * dx, y + s * dy)?;
             Some((u1, s))
@@ -205,15 +215,32 @@ impl HeightSolver for FastMarching {
         p.validate()?;
         let t0 = Instant::now();
         if self.stencil == Stencil::Four && self.order <= 2 {
-            let (u, accepted, unreached) =
-                march4::march::<8>(p, self.order.max(1), |v| self.store(v));
-            return Ok(self.solution(u, accepted, unreached, t0));
+            return self.solve_fixed(p, &[]);
         }
         Ok(self.solve_general(p, t0))
     }
 }
 
 impl FastMarching {
+    /// The specialised march (orders 1–2, [`Stencil::Four`]) with some unknown cells'
+    /// heights given (`(cell index, height µm)`, kept as they are: see
+    /// [`super::correct::rim_values`]).
+    pub(super) fn solve_fixed(
+        &self,
+        p: &Problem,
+        fixed: &[(usize, f64)],
+    ) -> Result<Solution, SolverError> {
+        assert!(
+            self.stencil == Stencil::Four && self.order <= 2,
+            "given heights need the specialised kernel (orders 1-2, four neighbours)"
+        );
+        p.validate()?;
+        let t0 = Instant::now();
+        let (u, accepted, unreached) =
+            march4::march::<8>(p, self.order.max(1), |v| self.store(v), fixed);
+        Ok(self.solution(u, accepted, unreached, t0))
+    }
+
     /// The general march (any order, either stencil) of a validated problem.
     fn solve_general(&self, p: &Problem, t0: Instant) -> Solution {
         let (nx, ny) = (p.nx, p.ny);
@@ -323,112 +350,6 @@ impl FastMarching {
                 elapsed: t0.elapsed(),
             },
         }
-    }
-}
-
-/// The discrete squared slope `G(u)/s²` of a finished height field at every unknown
-/// cell, with one-sided differences of the given order taken on each axis's smaller
-/// neighbour (the upwind side) and only over causal axes, as the marching update
-/// would; 0 elsewhere. Used by the defect correction of [`DefectCorrected`].
-pub fn discrete_slope_sq(u: &[f64], p: &Problem, order: u8) -> Vec<f64> {
-    let (nx, ny) = (p.nx, p.ny);
-    let state: Vec<u8> = (0..nx * ny)
-        .map(|k| match p.cells[k] {
-            Cell::Outside => OUT,
-            Cell::Reference => REF,
-            Cell::Unknown if u[k].is_finite() => KNOWN,
-            Cell::Unknown => OUT,
-        })
-        .collect();
-    let g = Grid {
-        nx: nx as isize,
-        ny: ny as isize,
-        u,
-        state: &state,
-    };
-    let s2 = p.spacing_um * p.spacing_um;
-    (0..nx * ny)
-        .map(|k| {
-            if p.cells[k] != Cell::Unknown || !u[k].is_finite() {
-                return 0.0;
-            }
-            let (x, y) = ((k % nx) as isize, (k / nx) as isize);
-            let mut sum = 0.0;
-            for (dx, dy) in [(1, 0), (0, 1)] {
-                if let Some((a, b, _)) = g.axis(x, y, dx, dy, order) {
-                    let d = a * u[k] - b;
-                    if d > 0.0 {
-                        sum += d * d;
-                    }
-                }
-            }
-            sum / s2
-        })
-        .collect()
-}
-
-/// Fast marching of order `base` made more accurate by defect correction towards the
-/// third-order discretisation (Böhmer, Hemker & Stetter 1984, "The defect correction
-/// approach"): after a solve u, the slope is replaced by
-/// `√(f² + G_base(u) − G_3(u))` and the stable low-order march is repeated, so the
-/// iterates approach the solution of the third-order equations without ever marching
-/// with the (unstable) third-order update.
-#[derive(Debug, Clone, Copy)]
-pub struct DefectCorrected {
-    /// Order of the marching solver (2).
-    pub base: u8,
-    /// Corrections after the first solve.
-    pub corrections: usize,
-}
-
-impl HeightSolver for DefectCorrected {
-    fn name(&self) -> String {
-        format!("fmm{}dc{}", self.base, self.corrections)
-    }
-
-    fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
-        let t0 = Instant::now();
-        let fm = FastMarching::new(self.base, Stencil::Four);
-        let mut sol = fm.solve(p)?;
-        let mut iterations = sol.report.iterations;
-        let mut change = 0.0f64;
-        for _ in 0..self.corrections {
-            let g_lo = discrete_slope_sq(&sol.height_um, p, self.base);
-            let g_hi = discrete_slope_sq(&sol.height_um, p, 3);
-            let slope: Vec<f64> = (0..p.slope.len())
-                .map(|k| {
-                    if p.cells[k] == Cell::Unknown {
-                        (p.slope[k] * p.slope[k] + g_lo[k] - g_hi[k])
-                            .max(0.0)
-                            .sqrt()
-                    } else {
-                        p.slope[k]
-                    }
-                })
-                .collect();
-            let q = Problem {
-                slope: &slope,
-                ..p.clone()
-            };
-            let next = fm.solve(&q)?;
-            change = next
-                .height_um
-                .iter()
-                .zip(&sol.height_um)
-                .filter(|(a, b)| a.is_finite() && b.is_finite())
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            iterations += next.report.iterations;
-            sol = next;
-        }
-        sol.report = SolveReport {
-            solver: self.name(),
-            iterations,
-            residual_um: change,
-            elapsed: t0.elapsed(),
-            ..sol.report
-        };
-        Ok(sol)
     }
 }
 

@@ -221,18 +221,21 @@ fn filled<T: Copy + Send + Sync>(m: usize, x: T, par: bool) -> Vec<T> {
 const INLINE_MIN_CELLS: usize = 1 << 18;
 
 /// Marches `p` (already validated) at `order` 1 or 2 with a `D`-ary heap; `store` rounds
-/// each new value as the solver's storage would. Returns the heights on the problem's
+/// each new value as the solver's storage would; `fixed` lists unknown cells (problem
+/// indices) whose heights are given: they enter the heap with that value and no update
+/// lowers it (their slope is set to +∞ in the slot, which makes every update +∞). Returns the heights on the problem's
 /// grid (NaN where not reached or outside, 0 on the reference), the number of accepted
 /// cells and the number of unknown cells not reached.
 pub(super) fn march<const D: usize>(
     p: &Problem,
     order: u8,
     store: impl Fn(f64) -> f64 + Sync,
+    fixed: &[(usize, f64)],
 ) -> (Vec<f64>, usize, usize) {
     if (p.nx + 2 * PAD) * (p.ny + 2 * PAD) >= INLINE_MIN_CELLS {
-        march_in::<D, Inline>(p, order, store)
+        march_in::<D, Inline>(p, order, store, fixed)
     } else {
-        march_in::<D, Table>(p, order, store)
+        march_in::<D, Table>(p, order, store, fixed)
     }
 }
 
@@ -241,6 +244,7 @@ fn march_in<const D: usize, L: Layout>(
     p: &Problem,
     order: u8,
     store: impl Fn(f64) -> f64 + Sync,
+    fixed: &[(usize, f64)],
 ) -> (Vec<f64>, usize, usize) {
     let (nx, ny) = (p.nx, p.ny);
     let w = nx + 2 * PAD;
@@ -271,6 +275,14 @@ fn march_in<const D: usize, L: Layout>(
         }
         0usize
     });
+    let padded = |k: usize| (k / nx + PAD) * w + PAD + k % nx;
+    for &(k, _) in fixed {
+        debug_assert!(
+            p.cells[k] == Cell::Unknown,
+            "only unknown cells can be fixed"
+        );
+        known[padded(k)].slope = f32::INFINITY;
+    }
     // Seed: unknown cells next to the reference, pushed in row-major order.
     // Found on the problem's one-byte cell roles, 32 cells at a time: a stretch of
     // unknown cells with no reference above, below or beside it (most of a grid) is
@@ -322,6 +334,9 @@ fn march_in<const D: usize, L: Layout>(
     let mut heap = IndexedHeap::<D, L>::with_positions(L::new(known, par));
     for (q, v) in seeds.into_iter().flatten() {
         heap.push_or_decrease(q, v);
+    }
+    for &(k, v) in fixed {
+        heap.push_or_decrease(padded(k), store(v));
     }
     let mut accepted = 0;
     while let Some(c) = heap.pop() {
@@ -378,8 +393,8 @@ mod tests {
             cells: &cells,
         };
         for order in 1..=2 {
-            let (a, na, ua) = march_in::<8, Inline>(&p, order, |v| v);
-            let (b, nb, ub) = march_in::<8, Table>(&p, order, |v| v);
+            let (a, na, ua) = march_in::<8, Inline>(&p, order, |v| v, &[]);
+            let (b, nb, ub) = march_in::<8, Table>(&p, order, |v| v, &[]);
             assert_eq!((na, ua), (nb, ub));
             assert!(na > 1000);
             for (x, y) in a.iter().zip(&b) {

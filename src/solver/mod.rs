@@ -13,6 +13,7 @@
 //! The viscosity solution is the *bump*; polarity is applied by the caller.
 
 pub mod cases;
+pub mod correct;
 pub mod dnn;
 pub mod fmm;
 pub mod fsm;
@@ -223,7 +224,7 @@ pub fn by_name_with_progress(
                 .parse()
                 .ok()
                 .filter(|c| (1..=10).contains(c))?;
-            Some(Box::new(fmm::DefectCorrected {
+            Some(Box::new(correct::DefectCorrected {
                 base: 2,
                 corrections: c,
             }))
@@ -233,16 +234,17 @@ pub fn by_name_with_progress(
 }
 
 /// Names accepted by [`by_name`].
-pub const SOLVER_NAMES: [&str; 9] = [
-    "fmm2dc1", "fmm2dc2", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fsm1",
+pub const SOLVER_NAMES: [&str; 10] = [
+    "fmm2dc1", "fmm2dc2", "fmm2dc3", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fsm1",
 ];
 
 /// The default solver name: `auto` picks, per input, the scheme the benchmark found best
 /// (BENCHMARKS.md): [`EXACT_INPUT_SOLVER`] for angle fields, [`IMAGE_SOLVER`] for camera
 /// images, whose θ noise the defect correction would amplify.
 pub const DEFAULT_SOLVER: &str = "auto";
-/// Most accurate on exact θ: second-order marching with one defect correction.
-pub const EXACT_INPUT_SOLVER: &str = "fmm2dc1";
+/// Most accurate on exact θ for its time: second-order marching with sub-cell edge
+/// heights and two defect corrections (a third gains 8 % for 35 % more time).
+pub const EXACT_INPUT_SOLVER: &str = "fmm2dc2";
 /// Most accurate on noisy θ from images, and faster: second-order marching.
 pub const IMAGE_SOLVER: &str = "fmm2";
 

@@ -324,7 +324,7 @@ impl HeightSolver for Dnn {
         let need_mib = train::training_bytes(&s) >> 20;
         if need_mib > self.max_memory_mib {
             return Err(SolverError::Backend(format!(
-                "training on this {}×{} feature would need ~{need_mib} MiB (limit {} MiB): use a numerical solver (fmm2dc1, fmm2) or crop the image",
+                "training on this {}×{} feature would need ~{need_mib} MiB (limit {} MiB): use a numerical solver (fmm2dc2, fmm2) or crop the image",
                 p.nx, p.ny, self.max_memory_mib
             )));
         }

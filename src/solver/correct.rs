@@ -1,0 +1,323 @@
+//! Defect-corrected fast marching: second-order fast marching made more accurate
+//! without ever marching with an unstable high-order update (Böhmer, Hemker & Stetter
+//! 1984, "The defect correction approach"). After a march gives u, the slope is
+//! replaced by `√(f² + G₂(u) − G_c(u))` and the stable march is repeated, where `G₂` is
+//! the march's own discrete squared slope and `G_c` an accurate one, so the iterates
+//! approach the solution of `G_c(u) = f²`.
+//!
+//! Two ingredients, each measured on the paper's surface (BENCHMARKS.md):
+//! - the target `G_c` ([`central_slope_sq`]) takes fourth-order central differences
+//!   where the five-point stencil lies on accepted or reference cells, second-order
+//!   central ones where only the two neighbours do, and the upwind third-order
+//!   one-sided difference elsewhere. It is only evaluated on a finished field, so it
+//!   needs no upwinding; a one-sided target drops to first order along the axes,
+//!   where the cross-axis derivative changes sign, and that was where the error was.
+//! - sub-cell edge heights ([`rim_values`], after Chopp 2001, "Some improvements of
+//!   the fast marching method", SIAM J. Sci. Comput. 23): where the slope of a feature
+//!   falls to zero at its edge, the cells next to the flat get the height of that
+//!   linear fall-off instead of the march's one-sided estimate (which is O(1) wrong in
+//!   relative terms there, and every height inside inherits the offset), and keep it
+//!   through every march.
+//!
+//! Units: heights µm, spacing µm, slopes tan α (dimensionless); `G/s²` is |∇h|².
+
+use super::fmm::{FastMarching, Grid, KNOWN, OUT, REF, Stencil};
+use super::{Cell, HeightSolver, Problem, Solution, SolveReport, SolverError};
+use std::time::Instant;
+
+/// The cell states of a finished height field for [`Grid`]: reference, accepted (finite
+/// height) or out.
+fn finished_state(u: &[f64], p: &Problem) -> Vec<u8> {
+    p.cells
+        .iter()
+        .zip(u)
+        .map(|(c, h)| match c {
+            Cell::Outside => OUT,
+            Cell::Reference => REF,
+            Cell::Unknown if h.is_finite() => KNOWN,
+            Cell::Unknown => OUT,
+        })
+        .collect()
+}
+
+/// Applies `per_axis(grid, x, y, dx, dy)` (a difference in height units, or None) on
+/// both axes of every finite unknown cell and returns the sum of squares over s²;
+/// 0 elsewhere.
+fn slope_sq_by_axis(
+    u: &[f64],
+    p: &Problem,
+    per_axis: impl Fn(&Grid, isize, isize, isize, isize) -> Option<f64>,
+) -> Vec<f64> {
+    let (nx, ny) = (p.nx, p.ny);
+    let state = finished_state(u, p);
+    let g = Grid {
+        nx: nx as isize,
+        ny: ny as isize,
+        u,
+        state: &state,
+    };
+    let s2 = p.spacing_um * p.spacing_um;
+    (0..nx * ny)
+        .map(|k| {
+            if state[k] != KNOWN {
+                return 0.0;
+            }
+            let (x, y) = ((k % nx) as isize, (k / nx) as isize);
+            let sum: f64 = [(1, 0), (0, 1)]
+                .into_iter()
+                .filter_map(|(dx, dy)| per_axis(&g, x, y, dx, dy))
+                .map(|d| d * d)
+                .sum();
+            sum / s2
+        })
+        .collect()
+}
+
+/// The upwind one-sided difference of `order` at (x, y) along (dx, dy), as the march
+/// takes it: None when the axis has no accepted neighbour or is not causal.
+fn upwind(g: &Grid, x: isize, y: isize, dx: isize, dy: isize, order: u8) -> Option<f64> {
+    let (a, b, _) = g.axis(x, y, dx, dy, order)?;
+    let d = a * g.u[(y * g.nx + x) as usize] - b;
+    (d > 0.0).then_some(d)
+}
+
+/// The discrete squared slope `G(u)/s²` of a finished height field at every unknown
+/// cell, with one-sided differences of the given order taken on each axis's smaller
+/// neighbour (the upwind side) and only over causal axes, as the marching update
+/// would; 0 elsewhere.
+pub fn discrete_slope_sq(u: &[f64], p: &Problem, order: u8) -> Vec<f64> {
+    slope_sq_by_axis(u, p, |g, x, y, dx, dy| upwind(g, x, y, dx, dy, order))
+}
+
+/// The defect correction's target `G_c(u)/s²`: per axis the fourth-order central
+/// difference `(u₋₂ − 8u₋₁ + 8u₁ − u₂)/12` where all four points are accepted or
+/// reference, else the second-order `(u₁ − u₋₁)/2` where both neighbours are, else the
+/// upwind third-order one-sided difference; 0 outside the unknown cells.
+pub fn central_slope_sq(u: &[f64], p: &Problem) -> Vec<f64> {
+    slope_sq_by_axis(u, p, |g, x, y, dx, dy| {
+        let at = |t: isize| g.known(x + t * dx, y + t * dy);
+        match (at(-2), at(-1), at(1), at(2)) {
+            (Some(m2), Some(m1), Some(p1), Some(p2)) => {
+                Some((m2 - 8.0 * m1 + 8.0 * p1 - p2) / 12.0)
+            }
+            (_, Some(m1), Some(p1), _) => Some((p1 - m1) / 2.0),
+            _ => upwind(g, x, y, dx, dy, 3),
+        }
+    })
+}
+
+/// Furthest the edge may lie from a cell, in cells, for [`rim_values`] to place it
+/// there (a cell next to the reference is within one cell of it; the rest is
+/// allowance for the linear estimate).
+const RIM_MAX_CELLS: f64 = 1.5;
+
+/// Sub-cell heights for the unknown cells next to the reference whose slope falls
+/// linearly to zero towards it: with `f` = tan α at the cell and `g` = |∇f| (per cell,
+/// central differences over unknown neighbours, one-sided next to the reference), the
+/// slope reaches zero `d = f/g` cells away, and the height over that fall-off is
+/// `∫₀^d g·r dr · s = f²·s/(2g)`. Applied only where ∇f points away from the
+/// reference (the slope grows inward) and `d ≤ 1.5` cells; a slope that stays finite up
+/// to the edge (a cone's, a droplet's contact angle) fails that test and keeps the
+/// march's value. Returns `(cell index, height µm)`.
+pub fn rim_values(p: &Problem) -> Vec<(usize, f64)> {
+    let (nx, ny) = (p.nx as isize, p.ny as isize);
+    let cell = |x: isize, y: isize| {
+        (x >= 0 && y >= 0 && x < nx && y < ny).then(|| p.cells[(y * nx + x) as usize])
+    };
+    let slope = |x: isize, y: isize| {
+        (cell(x, y) == Some(Cell::Unknown)).then(|| p.slope[(y * nx + x) as usize])
+    };
+    let mut out = Vec::new();
+    for k in 0..p.cells.len() {
+        if p.cells[k] != Cell::Unknown {
+            continue;
+        }
+        let (x, y) = (k as isize % nx, k as isize / nx);
+        // Inward direction: away from the reference neighbours.
+        let mut inward = (0.0, 0.0);
+        for (dx, dy) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+            if cell(x + dx, y + dy) == Some(Cell::Reference) {
+                inward.0 -= dx as f64;
+                inward.1 -= dy as f64;
+            }
+        }
+        if inward == (0.0, 0.0) {
+            continue;
+        }
+        let f0 = p.slope[k];
+        let diff = |plus: Option<f64>, minus: Option<f64>| match (plus, minus) {
+            (Some(a), Some(b)) => (a - b) / 2.0,
+            (Some(a), None) => a - f0,
+            (None, Some(b)) => f0 - b,
+            (None, None) => 0.0,
+        };
+        let gx = diff(slope(x + 1, y), slope(x - 1, y));
+        let gy = diff(slope(x, y + 1), slope(x, y - 1));
+        let g = gx.hypot(gy);
+        if g > 0.0 && gx * inward.0 + gy * inward.1 > 0.0 && f0 <= RIM_MAX_CELLS * g {
+            out.push((k, f0 * f0 / (2.0 * g) * p.spacing_um));
+        }
+    }
+    out
+}
+
+/// Fast marching of order `base` (1 or 2; 2 by name) with sub-cell edge heights and
+/// `corrections` defect corrections towards [`central_slope_sq`] (module docs).
+#[derive(Debug, Clone, Copy)]
+pub struct DefectCorrected {
+    /// Order of the marching solver (1 or 2).
+    pub base: u8,
+    /// Corrections after the first solve.
+    pub corrections: usize,
+}
+
+impl HeightSolver for DefectCorrected {
+    fn name(&self) -> String {
+        format!("fmm{}dc{}", self.base, self.corrections)
+    }
+
+    fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
+        let t0 = Instant::now();
+        p.validate()?;
+        let fm = FastMarching::new(self.base, Stencil::Four);
+        let rim = rim_values(p);
+        let mut sol = fm.solve_fixed(p, &rim)?;
+        let mut iterations = sol.report.iterations;
+        let mut change = 0.0f64;
+        for _ in 0..self.corrections {
+            let g_lo = discrete_slope_sq(&sol.height_um, p, self.base);
+            let g_hi = central_slope_sq(&sol.height_um, p);
+            let slope: Vec<f64> = (0..p.slope.len())
+                .map(|k| {
+                    if p.cells[k] == Cell::Unknown {
+                        (p.slope[k] * p.slope[k] + g_lo[k] - g_hi[k])
+                            .max(0.0)
+                            .sqrt()
+                    } else {
+                        p.slope[k]
+                    }
+                })
+                .collect();
+            let q = Problem {
+                slope: &slope,
+                ..p.clone()
+            };
+            let next = fm.solve_fixed(&q, &rim)?;
+            change = next
+                .height_um
+                .iter()
+                .zip(&sol.height_um)
+                .filter(|(a, b)| a.is_finite() && b.is_finite())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            iterations += next.report.iterations;
+            sol = next;
+        }
+        sol.report = SolveReport {
+            solver: self.name(),
+            iterations,
+            residual_um: change,
+            elapsed: t0.elapsed(),
+            ..sol.report
+        };
+        Ok(sol)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::by_name;
+    use crate::solver::cases::paper_trig;
+
+    /// Reference in the columns x ≤ 2 of a 12×5 grid, unknown beyond, with slopes `f(x)`.
+    fn strip(f: impl Fn(f64) -> f64) -> (Vec<f64>, Vec<Cell>) {
+        let (nx, ny) = (12, 5);
+        let cells = (0..nx * ny)
+            .map(|k| {
+                if k % nx <= 2 {
+                    Cell::Reference
+                } else {
+                    Cell::Unknown
+                }
+            })
+            .collect();
+        let slope = (0..nx * ny).map(|k| f((k % nx) as f64)).collect();
+        (slope, cells)
+    }
+
+    fn problem<'a>(slope: &'a [f64], cells: &'a [Cell]) -> Problem<'a> {
+        Problem {
+            nx: 12,
+            ny: 5,
+            spacing_um: 3.0,
+            slope,
+            cells,
+        }
+    }
+
+    #[test]
+    fn a_linear_fall_off_gives_the_exact_edge_height() {
+        // tan α = 0.01·(x − 2.4): the edge at x = 2.4, 0.6 cells before column 3, whose
+        // height is ∫ 0.01·(x − 2.4) dx over [2.4, 3] times the spacing.
+        let (slope, cells) = strip(|x| 0.01 * (x - 2.4));
+        let rim = rim_values(&problem(&slope, &cells));
+        assert_eq!(rim.len(), 5);
+        for (k, h) in rim {
+            assert_eq!(k % 12, 3);
+            assert!((h - 0.01 * 0.6 * 0.6 / 2.0 * 3.0).abs() < 1e-15, "{h}");
+        }
+    }
+
+    #[test]
+    fn a_slope_that_does_not_vanish_at_the_edge_keeps_the_march() {
+        // Constant (a cone's flank) and growing towards the flat (a droplet's edge).
+        for f in [|_: f64| 0.05, |x: f64| 0.01 * (20.0 - x)] {
+            let (slope, cells) = strip(f);
+            assert!(rim_values(&problem(&slope, &cells)).is_empty());
+        }
+    }
+
+    #[test]
+    fn the_central_target_is_exact_on_a_quartic_inside() {
+        // Fourth-order central differences are exact up to degree 4; the unknown cells
+        // two or more from the grid's border use them (reference heights count as data).
+        let (nx, ny) = (12, 5);
+        let (slope, cells) = strip(|_| 0.0);
+        let s = 3.0;
+        let h = |x: f64, y: f64| 1e-3 * x.powi(4) - 2e-3 * x * y * y + 0.5 * y;
+        let u: Vec<f64> = (0..nx * ny)
+            .map(|k| h((k % nx) as f64 * s, (k / nx) as f64 * s))
+            .collect();
+        let g = central_slope_sq(&u, &problem(&slope, &cells));
+        for (k, &gk) in g.iter().enumerate() {
+            let (i, j) = (k % nx, k / nx);
+            if (3..nx - 2).contains(&i) && j == 2 {
+                let (x, y) = (i as f64 * s, j as f64 * s);
+                let (hx, hy) = (4e-3 * x.powi(3) - 2e-3 * y * y, -4e-3 * x * y + 0.5);
+                let exact = hx * hx + hy * hy;
+                assert!((gk - exact).abs() < 1e-9 * exact, "{gk} {exact}");
+            }
+        }
+    }
+
+    #[test]
+    fn each_correction_brings_the_paper_surface_closer_and_the_edge_stays() {
+        let c = paper_trig(128, 1.0);
+        let p = c.problem();
+        let rim = rim_values(&p);
+        assert!(rim.len() > 100);
+        let mut last = f64::INFINITY;
+        for name in ["fmm2", "fmm2dc1", "fmm2dc2", "fmm2dc3"] {
+            let sol = by_name(name).unwrap().solve(&p).unwrap();
+            let e = c.errors(&sol.height_um).0;
+            assert!(e < last, "{name}: {e} not below {last}");
+            last = e;
+            if name != "fmm2" {
+                for &(k, h) in &rim {
+                    assert_eq!(sol.height_um[k], h, "{name}: edge cell {k} moved");
+                }
+            }
+        }
+    }
+}
