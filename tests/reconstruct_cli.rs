@@ -60,9 +60,10 @@ fn paper_analytic_verification_is_accurate_and_scale_free() {
         assert_eq!(nan, 0);
         errs.push(e);
     }
-    // The paper's DNN: 2.3 % / 1.0 %; scikit-fmm (second order): 0.028 %. Measured here:
-    // 0.0062 % (see BENCHMARKS.md); the 0.005 % target is not met.
-    assert!(errs[0] < 1e-4, "{}", errs[0]);
+    // The paper's DNN: 2.3 % / 1.0 %; scikit-fmm (second order): 0.028 %; the issue's
+    // target 0.005 %. Measured here through the CLI (float32 TIFFs in and out, the
+    // default solver for angle fields, fmm2dc2): 0.0041 % (BENCHMARKS.md).
+    assert!(errs[0] <= 5e-5, "{}", errs[0]);
     // The equation scales with α0: the relative error must not depend on it (float32
     // input rounding aside).
     assert!((errs[0] - errs[1]).abs() < 2e-6, "{errs:?}");
