@@ -23,6 +23,7 @@
 
 use super::fmm::{FastMarching, Grid, KNOWN, OUT, REF, Stencil};
 use super::{Cell, HeightSolver, Problem, Solution, SolveReport, SolverError};
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// The cell states of a finished height field for [`Grid`]: reference, accepted (finite
@@ -46,7 +47,7 @@ fn finished_state(u: &[f64], p: &Problem) -> Vec<u8> {
 fn slope_sq_by_axis(
     u: &[f64],
     p: &Problem,
-    per_axis: impl Fn(&Grid, isize, isize, isize, isize) -> Option<f64>,
+    per_axis: impl Fn(&Grid, isize, isize, isize, isize) -> Option<f64> + Sync,
 ) -> Vec<f64> {
     let (nx, ny) = (p.nx, p.ny);
     let state = finished_state(u, p);
@@ -57,21 +58,28 @@ fn slope_sq_by_axis(
         state: &state,
     };
     let s2 = p.spacing_um * p.spacing_um;
-    (0..nx * ny)
-        .map(|k| {
-            if state[k] != KNOWN {
-                return 0.0;
-            }
-            let (x, y) = ((k % nx) as isize, (k / nx) as isize);
-            let sum: f64 = [(1, 0), (0, 1)]
-                .into_iter()
-                .filter_map(|(dx, dy)| per_axis(&g, x, y, dx, dy))
-                .map(|d| d * d)
-                .sum();
-            sum / s2
-        })
-        .collect()
+    let per_cell = |k: usize| {
+        if state[k] != KNOWN {
+            return 0.0;
+        }
+        let (x, y) = ((k % nx) as isize, (k / nx) as isize);
+        let sum: f64 = [(1, 0), (0, 1)]
+            .into_iter()
+            .filter_map(|(dx, dy)| per_axis(&g, x, y, dx, dy))
+            .map(|d| d * d)
+            .sum();
+        sum / s2
+    };
+    if nx * ny >= PAR_MIN_CELLS {
+        (0..nx * ny).into_par_iter().map(per_cell).collect()
+    } else {
+        (0..nx * ny).map(per_cell).collect()
+    }
 }
+
+/// Grids with at least this many cells evaluate the discrete slopes on all of rayon's
+/// threads (the same numbers; the marches themselves stay sequential).
+const PAR_MIN_CELLS: usize = 1 << 20;
 
 /// The upwind one-sided difference of `order` at (x, y) along (dx, dy), as the march
 /// takes it: None when the axis has no accepted neighbour or is not causal.
