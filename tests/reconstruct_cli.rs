@@ -62,7 +62,7 @@ fn paper_analytic_verification_is_accurate_and_scale_free() {
     }
     // The paper's DNN: 2.3 % / 1.0 %; scikit-fmm (second order): 0.028 %; the issue's
     // target 0.005 %. Measured here through the CLI (float32 TIFFs in and out, the
-    // default solver for angle fields, fmm2dc2): 0.0041 % (BENCHMARKS.md).
+    // default solver for angle fields, fmm2dc2): 0.0047 % (BENCHMARKS.md).
     assert!(errs[0] <= 5e-5, "{}", errs[0]);
     // The equation scales with α0: the relative error must not depend on it (float32
     // input rounding aside).

@@ -63,6 +63,22 @@ fn noise_grows_the_error_no_more_than_the_lipschitz_bound() {
     }
 }
 
+/// The defect correction must not hand the odd–even mode back, doubled: its central
+/// target cannot see a checkerboard, and before the defect was smoothed `fmm2dc2` had
+/// 4× the plain march's error under ±0.01° checkerboard θ noise at 256² (0.12 % against
+/// 0.030 %). Now each corrected solver stays within 10 % of the march it corrects
+/// (measured: `fmm2dc1` 0.031 %, `fmm2dc2` and `fmm2dc3` 0.020 %).
+#[test]
+fn the_correction_does_not_amplify_checkerboard_noise() {
+    let c = paper_trig(256, 1.0);
+    let (slope, _) = c.noisy_slope(0.01, NoisePattern::Checkerboard);
+    let plain = c.errors(&solve("fmm2", &c, &slope)).0;
+    for name in ["fmm2dc1", "fmm2dc2", "fmm2dc3"] {
+        let e = c.errors(&solve(name, &c, &slope)).0;
+        assert!(e <= 1.1 * plain, "{name}: {e} against fmm2's {plain}");
+    }
+}
+
 /// The equation scales: tan α → k·tan α gives h → k·h, so the relative error is the
 /// same at α0 = 0.01° and 30° as at 1° (the paper's 2.3 % / 1.0 % at 1° / 10° is not a
 /// property of the equation). Up to the input's rounding: the order 1–2 marching kernel
@@ -110,50 +126,29 @@ fn kinks_and_ridges_stay_within_two_cells_of_slope() {
 /// Masked pixels (NaN θ) through the reconstruct height stage: NaN exactly at the
 /// masked pixels, never in valid ones (10 % masking once put NaN on valid flat pixels
 /// enclosed by masked ones), and the error stays near the unmasked one: the harmonic
-/// fill changes slopes by only O(spacing² · curvature). The bound is 4× the solver's
-/// unmasked error; for the defect-corrected solvers, whose correction also acts on the
-/// filled slopes, it is that or the plain second-order march's error on the same
-/// masked field, whichever is larger (measured at 10 % masked: `fmm2dc2` 0.0187 %
-/// against 0.0041 % unmasked and 0.0295 % for `fmm2`).
+/// fill changes slopes by only O(spacing² · curvature).
 #[test]
 fn masked_pixels_stay_nan_and_never_spread() {
     let c = paper_trig(256, 1.0);
-    let masked_heights = |name: &str, theta: &[f64]| {
-        let grid = Grid::from_vec(c.n, c.n, c.spacing_um, theta.to_vec()).unwrap();
-        let s = by_name(name).unwrap();
-        let pol = |_: usize, _: &[usize]| Polarity::Bump;
-        let r = heights(
-            &grid,
-            &HeightParams {
-                flat_theta_deg: 0.0,
-                solver: s.as_ref(),
-                polarity: &pol,
-                margin_px: 2,
-            },
-        )
-        .unwrap();
-        r.height_um.data().to_vec()
-    };
-    let worst_valid = |h: &[f64], theta: &[f64]| {
-        h.iter()
-            .zip(theta)
-            .zip(&c.exact_um)
-            .filter(|((_, t), _)| !t.is_nan())
-            .fold(0.0f64, |m, ((h, _), x)| m.max((h - x).abs()))
-            / c.peak_um
-    };
     for name in stable() {
         let clean = c.errors(&solve(name, &c, &c.slope)).0;
         for frac in [0.001, 0.01, 0.1] {
             let theta = c.masked_theta_deg(frac);
-            let bound = if name.starts_with("fmm2dc") {
-                (4.0 * clean).max(worst_valid(&masked_heights("fmm2", &theta), &theta))
-            } else {
-                4.0 * clean
-            };
-            let h = masked_heights(name, &theta);
+            let grid = Grid::from_vec(c.n, c.n, c.spacing_um, theta.clone()).unwrap();
+            let s = by_name(name).unwrap();
+            let pol = |_: usize, _: &[usize]| Polarity::Bump;
+            let r = heights(
+                &grid,
+                &HeightParams {
+                    flat_theta_deg: 0.0,
+                    solver: s.as_ref(),
+                    polarity: &pol,
+                    margin_px: 2,
+                },
+            )
+            .unwrap();
             let mut worst: f64 = 0.0;
-            for (k, h) in h.iter().enumerate() {
+            for (k, h) in r.height_um.data().iter().enumerate() {
                 if theta[k].is_nan() {
                     assert!(h.is_nan(), "{name}: masked pixel {k} got height {h}");
                 } else {
@@ -166,8 +161,8 @@ fn masked_pixels_stay_nan_and_never_spread() {
             }
             let e = worst / c.peak_um;
             assert!(
-                e <= bound,
-                "{name}, {frac} masked: error {e}, unmasked {clean}, bound {bound}"
+                e <= 4.0 * clean,
+                "{name}, {frac} masked: error {e}, unmasked {clean}"
             );
         }
     }

@@ -5,7 +5,7 @@
 //! the march's own discrete squared slope and `G_c` an accurate one, so the iterates
 //! approach the solution of `G_c(u) = f²`.
 //!
-//! Two ingredients, each measured on the paper's surface (BENCHMARKS.md):
+//! Three ingredients, each measured on the paper's surface (BENCHMARKS.md):
 //! - the target `G_c` ([`central_slope_sq`]) takes fourth-order central differences
 //!   where the five-point stencil lies on accepted or reference cells, second-order
 //!   central ones where only the two neighbours do, and the upwind third-order
@@ -18,6 +18,10 @@
 //!   linear fall-off instead of the march's one-sided estimate (which is O(1) wrong in
 //!   relative terms there, and every height inside inherits the offset), and keep it
 //!   through every march.
+//! - the defect is smoothed by a 3×3 binomial filter ([`smooth_defect`]) before it
+//!   enters the slopes: the central target is blind to odd–even oscillations, and
+//!   without the filter each correction amplified θ noise (checkerboard noise 4× more
+//!   than the plain march).
 //!
 //! Units: heights µm, spacing µm, slopes tan α (dimensionless); `G/s²` is |∇h|².
 
@@ -114,6 +118,49 @@ pub fn central_slope_sq(u: &[f64], p: &Problem) -> Vec<f64> {
     })
 }
 
+/// The defect `G₂(u) − G_c(u)` smoothed by the 3×3 binomial filter
+/// (`[1 2 1] ⊗ [1 2 1] / 16`) over the unknown cells, its weights renormalised where
+/// some neighbours are not unknown. The central target cannot see the odd–even modes of
+/// u (checkerboard and stripes), while the march's one-sided `G₂` can, so the raw
+/// defect hands every such oscillation back to the next march, doubled; the filter's
+/// response to those modes is zero, and it changes a smooth defect by
+/// O(s² ∇²). Measured (BENCHMARKS.md): checkerboard θ noise ±0.01° 0.12 % → 0.020 % max
+/// error for `fmm2dc2`, at a cost on exact input of 0.0041 % → 0.0047 %.
+fn smooth_defect(defect: &[f64], p: &Problem) -> Vec<f64> {
+    let (nx, ny) = (p.nx as isize, p.ny as isize);
+    let per_cell = |k: usize| {
+        if p.cells[k] != Cell::Unknown {
+            return defect[k];
+        }
+        let (x, y) = (k as isize % nx, k as isize / nx);
+        let (mut sum, mut weight) = (0.0, 0.0);
+        for dy in -1..=1isize {
+            for dx in -1..=1isize {
+                let (xx, yy) = (x + dx, y + dy);
+                if xx < 0 || yy < 0 || xx >= nx || yy >= ny {
+                    continue;
+                }
+                let q = (yy * nx + xx) as usize;
+                if p.cells[q] == Cell::Unknown && defect[q].is_finite() {
+                    let w = ((2 - dx.abs()) * (2 - dy.abs())) as f64;
+                    sum += w * defect[q];
+                    weight += w;
+                }
+            }
+        }
+        if weight > 0.0 {
+            sum / weight
+        } else {
+            defect[k]
+        }
+    };
+    if defect.len() >= PAR_MIN_CELLS {
+        (0..defect.len()).into_par_iter().map(per_cell).collect()
+    } else {
+        (0..defect.len()).map(per_cell).collect()
+    }
+}
+
 /// Furthest the edge may lie from a cell, in cells, for [`rim_values`] to place it
 /// there (a cell next to the reference is within one cell of it; the rest is
 /// allowance for the linear estimate).
@@ -195,12 +242,12 @@ impl HeightSolver for DefectCorrected {
         for _ in 0..self.corrections {
             let g_lo = discrete_slope_sq(&sol.height_um, p, self.base);
             let g_hi = central_slope_sq(&sol.height_um, p);
+            let defect: Vec<f64> = g_lo.iter().zip(&g_hi).map(|(a, b)| a - b).collect();
+            let defect = smooth_defect(&defect, p);
             let slope: Vec<f64> = (0..p.slope.len())
                 .map(|k| {
                     if p.cells[k] == Cell::Unknown {
-                        (p.slope[k] * p.slope[k] + g_lo[k] - g_hi[k])
-                            .max(0.0)
-                            .sqrt()
+                        (p.slope[k] * p.slope[k] + defect[k]).max(0.0).sqrt()
                     } else {
                         p.slope[k]
                     }
@@ -307,6 +354,54 @@ mod tests {
                 assert!((gk - exact).abs() < 1e-9 * exact, "{gk} {exact}");
             }
         }
+    }
+
+    #[test]
+    fn the_smoothing_removes_the_odd_even_modes_and_keeps_a_plane() {
+        let (nx, ny) = (12, 5);
+        let (slope, cells) = strip(|_| 0.0);
+        let p = problem(&slope, &cells);
+        let inside = |k: usize| (4..nx - 1).contains(&(k % nx)) && (1..ny - 1).contains(&(k / nx));
+        let sign = |k: usize| {
+            if (k % nx + k / nx).is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            }
+        };
+        let modes: [&dyn Fn(usize) -> f64; 3] = [
+            &|k| sign(k),
+            &|k| {
+                if (k % nx).is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                }
+            },
+            &|k| {
+                if (k / nx).is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                }
+            },
+        ];
+        for mode in modes {
+            let d: Vec<f64> = (0..nx * ny).map(mode).collect();
+            let s = smooth_defect(&d, &p);
+            for k in (0..nx * ny).filter(|&k| inside(k)) {
+                assert!(s[k].abs() < 1e-15, "{k}: {}", s[k]);
+            }
+        }
+        let plane: Vec<f64> = (0..nx * ny)
+            .map(|k| 0.3 + 0.01 * (k % nx) as f64 - 0.02 * (k / nx) as f64)
+            .collect();
+        let s = smooth_defect(&plane, &p);
+        for k in (0..nx * ny).filter(|&k| inside(k)) {
+            assert!((s[k] - plane[k]).abs() < 1e-15);
+        }
+        // Reference cells are left alone.
+        assert_eq!(s[0], plane[0]);
     }
 
     #[test]
