@@ -16,7 +16,9 @@
 //! cache line per neighbour (on large grids the march waits on memory, not
 //! arithmetic). On grids of a million cells or more the set-up, the seeding
 //! and the copy-out run on all of rayon's threads (same result; the march itself is one
-//! sequential loop).
+//! sequential loop). Some unknown cells may come with given heights (the defect
+//! correction's sub-cell edge heights): their slot's slope is +∞, so no update lowers
+//! them.
 //!
 //! Units: heights µm, spacing µm, slopes dimensionless.
 

@@ -5,6 +5,9 @@
 //!   methods", SIAM Review 41) with first-, second- and third-order one-sided upwind
 //!   differences, on the 4-neighbour stencil or the 8-neighbour multistencil of Hassouna
 //!   & Farag (2007, IEEE TPAMI 29).
+//! * [`correct`] – second-order fast marching with sub-cell edge heights (Chopp 2001)
+//!   and defect corrections towards fourth-order central differences (Böhmer, Hemker &
+//!   Stetter 1984): the most accurate on exact input.
 //! * [`fsm`] – first-order fast sweeping (Zhao 2005, Math. Comp. 74).
 //!
 //! A problem is a grid of cells: [`Cell::Reference`] (known, h = 0), [`Cell::Unknown`]
