@@ -18,7 +18,7 @@
 //!   linear fall-off instead of the march's one-sided estimate (which is O(1) wrong in
 //!   relative terms there, and every height inside inherits the offset), and keep it
 //!   through every march.
-//! - the defect is smoothed by a 3×3 binomial filter ([`smooth_defect`]) before it
+//! - the defect is smoothed by a 3×3 binomial filter (`smooth_defect`) before it
 //!   enters the slopes: the central target is blind to odd–even oscillations, and
 //!   without the filter each correction amplified θ noise (checkerboard noise 4× more
 //!   than the plain march).
