@@ -236,7 +236,7 @@ impl HeightSolver for DefectCorrected {
         p.validate()?;
         let fm = FastMarching::new(self.base, Stencil::Four);
         let rim = rim_values(p);
-        let mut sol = fm.solve_fixed(p, &rim)?;
+        let mut sol = fm.solve_fixed(p, &rim);
         let mut iterations = sol.report.iterations;
         let mut change = 0.0f64;
         for _ in 0..self.corrections {
@@ -257,7 +257,9 @@ impl HeightSolver for DefectCorrected {
                 slope: &slope,
                 ..p.clone()
             };
-            let next = fm.solve_fixed(&q, &rim)?;
+            // ≥ 0 by construction, but f² may overflow for absurd input slopes.
+            q.validate()?;
+            let next = fm.solve_fixed(&q, &rim);
             change = next
                 .height_um
                 .iter()

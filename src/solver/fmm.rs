@@ -215,30 +215,25 @@ impl HeightSolver for FastMarching {
         p.validate()?;
         let t0 = Instant::now();
         if self.stencil == Stencil::Four && self.order <= 2 {
-            return self.solve_fixed(p, &[]);
+            return Ok(self.solve_fixed(p, &[]));
         }
         Ok(self.solve_general(p, t0))
     }
 }
 
 impl FastMarching {
-    /// The specialised march (orders 1–2, [`Stencil::Four`]) with some unknown cells'
-    /// heights given (`(cell index, height µm)`, kept as they are: see
-    /// [`super::correct::rim_values`]).
-    pub(super) fn solve_fixed(
-        &self,
-        p: &Problem,
-        fixed: &[(usize, f64)],
-    ) -> Result<Solution, SolverError> {
+    /// The specialised march (orders 1–2, [`Stencil::Four`]) of a problem the caller has
+    /// validated, with some unknown cells' heights given (`(cell index, height µm)`,
+    /// kept as they are: see [`super::correct::rim_values`]).
+    pub(super) fn solve_fixed(&self, p: &Problem, fixed: &[(usize, f64)]) -> Solution {
         assert!(
             self.stencil == Stencil::Four && self.order <= 2,
             "given heights need the specialised kernel (orders 1-2, four neighbours)"
         );
-        p.validate()?;
         let t0 = Instant::now();
         let (u, accepted, unreached) =
             march4::march::<8>(p, self.order.max(1), |v| self.store(v), fixed);
-        Ok(self.solution(u, accepted, unreached, t0))
+        self.solution(u, accepted, unreached, t0)
     }
 
     /// The general march (any order, either stencil) of a validated problem.
