@@ -74,26 +74,6 @@ impl<const D: usize> IndexedHeap<D> {
             pos: vec![FAR; n],
         }
     }
-
-    /// An empty heap for cells `0..is_final.len()`, those flagged final; the table is
-    /// built in parallel when `par`.
-    pub fn with_final(is_final: &[bool], par: bool) -> Self {
-        use rayon::prelude::*;
-        const { assert!(D >= 2 && D.is_power_of_two(), "D must be a power of two") };
-        assert!(
-            is_final.len() < FINAL as usize,
-            "too many cells for a u32 index"
-        );
-        let code = |&f: &bool| if f { FINAL } else { FAR };
-        Self {
-            heap: Vec::new(),
-            pos: if par {
-                is_final.par_iter().map(code).collect()
-            } else {
-                is_final.iter().map(code).collect()
-            },
-        }
-    }
 }
 
 impl<const D: usize, P: Positions> IndexedHeap<D, P> {
@@ -260,10 +240,10 @@ mod tests {
         dec: &[(usize, f64)],
     ) -> Result<(), TestCaseError> {
         let mut u = keys.to_vec();
-        // One more cell than keys, final from the start; built both ways.
-        let mut flags = vec![false; u.len() + 1];
-        flags[u.len()] = true;
-        let mut h = IndexedHeap::<D>::with_final(&flags, u.len().is_multiple_of(2));
+        // One more cell than keys, final from the start.
+        let mut codes = vec![FAR; u.len() + 1];
+        codes[u.len()] = FINAL;
+        let mut h = IndexedHeap::<D>::with_positions(codes);
         prop_assert_eq!(h.tentative(u.len()), f64::NEG_INFINITY);
         prop_assert_eq!(h.tentative(0), f64::INFINITY);
         for (k, &key) in u.iter().enumerate() {

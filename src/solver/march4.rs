@@ -251,6 +251,7 @@ fn march_in<const D: usize, L: Layout>(
     let (nx, ny) = (p.nx, p.ny);
     let w = nx + 2 * PAD;
     let m = w * (ny + 2 * PAD);
+    assert!(m < FINAL as usize, "too many cells for a u32 heap index");
     let par = m >= PAR_MIN_CELLS;
     // Ghost, reference and outside cells are final from the start.
     let ghost = Slot {
