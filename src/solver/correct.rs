@@ -26,7 +26,7 @@
 //! Units: heights µm, spacing µm, slopes tan α (dimensionless); `G/s²` is |∇h|².
 
 use super::fmm::{FastMarching, Grid, KNOWN, OUT, REF, Stencil};
-use super::{Cell, HeightSolver, Problem, Solution, SolveReport, SolverError};
+use super::{Cell, HeightSolver, PAR_MIN_CELLS, Problem, Solution, SolveReport, SolverError};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -80,10 +80,6 @@ fn slope_sq_by_axis(
         (0..nx * ny).map(per_cell).collect()
     }
 }
-
-/// Grids with at least this many cells evaluate the discrete slopes on all of rayon's
-/// threads (the same numbers; the marches themselves stay sequential).
-const PAR_MIN_CELLS: usize = 1 << 20;
 
 /// The upwind one-sided difference of `order` at (x, y) along (dx, dy), as the march
 /// takes it: None when the axis has no accepted neighbour or is not causal.

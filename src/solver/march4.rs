@@ -24,7 +24,7 @@
 
 use super::fmm::causal_root;
 use super::heap::{FAR, FINAL, IndexedHeap, Positions};
-use super::{Cell, Problem};
+use super::{Cell, PAR_MIN_CELLS, Problem};
 use rayon::prelude::*;
 
 /// A padded cell, 16 bytes: its accepted height, its slope tan α in single precision
@@ -182,11 +182,6 @@ fn update(known: &[Slot], q: usize, w: usize, order: u8, s: f64) -> f64 {
         }
     }
 }
-
-/// Grids with at least this many cells are set up, seeded and copied out on all of
-/// rayon's threads; smaller ones on the calling thread alone (the march itself is
-/// always one sequential loop).
-const PAR_MIN_CELLS: usize = 1 << 20;
 
 /// Runs `f(row index, row)` over the rows of `buf` (`w` wide), in parallel or not.
 fn for_rows<T: Send, R: Send + std::iter::Sum>(

@@ -15,6 +15,12 @@
 //! dimensionless and the spacing in micrometres, so heights come out in micrometres.
 //! The viscosity solution is the *bump*; polarity is applied by the caller.
 
+/// Grids with at least this many cells run their per-cell passes (validation, the
+/// kernel's set-up, seeding and copy-out, the defect correction's slopes) on all of
+/// rayon's threads; smaller ones on the calling thread. The marches themselves are
+/// sequential loops either way, and the results are the same.
+pub(crate) const PAR_MIN_CELLS: usize = 1 << 20;
+
 pub mod cases;
 pub mod correct;
 pub mod dnn;
@@ -138,7 +144,7 @@ impl Problem<'_> {
         // failure, the first in row-major order either way.
         let bad = |(&s, &c): (&f64, &Cell)| c == Cell::Unknown && !(0.0..=f64::MAX).contains(&s);
         let scan = |s: &[f64], c: &[Cell]| s.iter().zip(c).fold(false, |acc, sc| acc | bad(sc));
-        let any_bad = if n >= 1 << 20 {
+        let any_bad = if n >= PAR_MIN_CELLS {
             use rayon::prelude::*;
             self.slope
                 .par_chunks(1 << 16)
