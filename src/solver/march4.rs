@@ -220,9 +220,10 @@ const INLINE_MIN_CELLS: usize = 1 << 18;
 /// Marches `p` (already validated) at `order` 1 or 2 with a `D`-ary heap; `store` rounds
 /// each new value as the solver's storage would; `fixed` lists unknown cells (problem
 /// indices) whose heights are given: they enter the heap with that value and no update
-/// lowers it (their slope is set to +∞ in the slot, which makes every update +∞). Returns the heights on the problem's
-/// grid (NaN where not reached or outside, 0 on the reference), the number of accepted
-/// cells and the number of unknown cells not reached.
+/// lowers it (their slope is set to +∞ in the slot, which makes every update +∞).
+/// Returns the heights on the problem's grid (NaN where not reached or outside, 0 on the
+/// reference), the number of accepted cells and the number of unknown cells not
+/// reached.
 pub(super) fn march<const D: usize>(
     p: &Problem,
     order: u8,

@@ -249,10 +249,11 @@ pub const SOLVER_NAMES: [&str; 10] = [
 
 /// The default solver name: `auto` picks, per input, the scheme the benchmark found best
 /// (BENCHMARKS.md): [`EXACT_INPUT_SOLVER`] for angle fields, [`IMAGE_SOLVER`] for camera
-/// images, whose θ noise the defect correction would amplify.
+/// images, where the defect correction is more accurate too but ~5× slower per
+/// feature than the end-to-end target allows.
 pub const DEFAULT_SOLVER: &str = "auto";
 /// Most accurate on exact θ for its time: second-order marching with sub-cell edge
-/// heights and two defect corrections (a third gains 8 % for 35 % more time).
+/// heights and two defect corrections (a third gains 2 % for ~45 % more time).
 pub const EXACT_INPUT_SOLVER: &str = "fmm2dc2";
 /// Most accurate on noisy θ from images, and faster: second-order marching.
 pub const IMAGE_SOLVER: &str = "fmm2";
