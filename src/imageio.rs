@@ -5,6 +5,12 @@
 //!   reader can restore the grid's spacing; float64 TIFFs are read too.
 //! * Rendered images: 8-bit PNG, 16-bit PNG or 16-bit TIFF, RGB, from full-scale values
 //!   in [0, 1] (rounded to the nearest code).
+//! * The pixel size at the object is recorded in the standard tags every image tool
+//!   reads: PNG `pHYs` (pixels per metre) and TIFF `XResolution`/`YResolution` with
+//!   `ResolutionUnit` = centimetre; [`read_pixel_size`] reads them back, from files of
+//!   other tools too, and says which tag it came from. A TIFF in inches at a screen or
+//!   print default (72, 96, 150, 300, 600 dpi: 42–353 µm "pixels") is not an object
+//!   pixel size and is ignored with a note.
 
 use crate::grid::Grid;
 use std::fs::File;
@@ -69,7 +75,54 @@ fn io_err(path: &Path, source: std::io::Error) -> ImageIoError {
     }
 }
 
-/// Writes a field as float32 grey TIFF, recording its pixel size.
+/// Where a pixel size came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum PixelSizeSource {
+    /// Given on the command line (`--pixel-size`).
+    Flag,
+    /// The PNG's `pHYs` chunk.
+    PngPhys,
+    /// The TIFF's `XResolution`/`ResolutionUnit` tags.
+    TiffResolution,
+    /// The toolkit's own `pixel_um=` TIFF description.
+    TiffDescription,
+    /// The calibration's system definition (the file records none).
+    Calibration,
+    /// The `--system` definition.
+    System,
+    /// The paper's 4.7 µm (nothing else known).
+    Default,
+}
+
+/// TIFF resolution of a pixel size: pixels per centimetre as a rational `n/d` with
+/// `n = 10⁹`, `d = pixel_um·10⁵` (exact to 10⁻⁵ µm, pixels up to 42 mm).
+fn tiff_resolution(pixel_um: f64) -> Option<tiff::encoder::Rational> {
+    let d = (pixel_um * 1e5).round();
+    (pixel_um.is_finite() && d >= 1.0 && d <= u32::MAX as f64).then_some(tiff::encoder::Rational {
+        n: 1_000_000_000,
+        d: d as u32,
+    })
+}
+
+fn write_tiff_resolution<W: std::io::Write + std::io::Seek, K: tiff::encoder::TiffKind>(
+    enc: &mut tiff::encoder::DirectoryEncoder<'_, W, K>,
+    pixel_um: f64,
+) -> tiff::TiffResult<()> {
+    if let Some(r) = tiff_resolution(pixel_um) {
+        enc.write_tag(
+            Tag::ResolutionUnit,
+            tiff::tags::ResolutionUnit::Centimeter.to_u16(),
+        )?;
+        enc.write_tag(Tag::XResolution, r.clone())?;
+        enc.write_tag(Tag::YResolution, r)?;
+    }
+    Ok(())
+}
+
+/// Writes a field as float32 grey TIFF, recording its pixel size (resolution tags and
+/// the `pixel_um=` description).
 pub fn write_f32_tiff(path: &Path, grid: &Grid<f32>) -> Result<(), ImageIoError> {
     let file = File::create(path).map_err(|e| io_err(path, e))?;
     let mut enc = TiffEncoder::new(BufWriter::new(file)).map_err(|e| fmt_err(path, e))?;
@@ -80,7 +133,87 @@ pub fn write_f32_tiff(path: &Path, grid: &Grid<f32>) -> Result<(), ImageIoError>
     img.encoder()
         .write_tag(Tag::ImageDescription, desc.as_str())
         .map_err(|e| fmt_err(path, e))?;
+    write_tiff_resolution(img.encoder(), grid.pixel_um()).map_err(|e| fmt_err(path, e))?;
     img.write_data(grid.data()).map_err(|e| fmt_err(path, e))
+}
+
+/// The pixel size of a `pHYs` count of pixels per metre: the shortest decimal (in µm)
+/// that encodes to the same count, so 4.7 µm written as 212 766 px/m reads back as 4.7.
+fn phys_pixel_um(ppm: u32) -> f64 {
+    let x = 1e6 / ppm as f64;
+    (0..10)
+        .map(|d| {
+            let s = 10f64.powi(d);
+            (x * s).round() / s
+        })
+        .find(|&p| p > 0.0 && (1e6 / p).round() == ppm as f64)
+        .unwrap_or(x)
+}
+
+/// The pixel size a PNG or TIFF records, µm, and the tag it came from; `Ok(None)` when
+/// it records none (or only a screen/print default, see the module doc).
+pub fn read_pixel_size(path: &Path) -> Result<Option<(f64, PixelSizeSource)>, ImageIoError> {
+    let mut head = [0u8; 8];
+    {
+        use std::io::Read;
+        let mut f = File::open(path).map_err(|e| io_err(path, e))?;
+        let n = f.read(&mut head).map_err(|e| io_err(path, e))?;
+        if n < 8 {
+            return Ok(None);
+        }
+    }
+    if head.starts_with(b"\x89PNG") {
+        let file = File::open(path).map_err(|e| io_err(path, e))?;
+        let reader = png::Decoder::new(BufReader::new(file))
+            .read_info()
+            .map_err(|e| fmt_err(path, e))?;
+        return Ok(reader.info().pixel_dims.and_then(|d| {
+            (d.unit == png::Unit::Meter && d.xppu > 0)
+                .then(|| (phys_pixel_um(d.xppu), PixelSizeSource::PngPhys))
+        }));
+    }
+    if !(head.starts_with(b"II") || head.starts_with(b"MM")) {
+        return Ok(None);
+    }
+    let file = File::open(path).map_err(|e| io_err(path, e))?;
+    let mut dec =
+        tiff::decoder::Decoder::new(BufReader::new(file)).map_err(|e| fmt_err(path, e))?;
+    if let Ok(d) = dec.get_tag_ascii_string(Tag::ImageDescription)
+        && let Some(v) = d.trim().strip_prefix("pixel_um=")
+        && let Ok(um) = v.parse::<f64>()
+        && um.is_finite()
+        && um > 0.0
+    {
+        return Ok(Some((um, PixelSizeSource::TiffDescription)));
+    }
+    let unit = dec
+        .find_tag_unsigned::<u16>(Tag::ResolutionUnit)
+        .ok()
+        .flatten()
+        .unwrap_or(2);
+    let um_per_unit = match unit {
+        2 => 25_400.0,
+        3 => 10_000.0,
+        _ => return Ok(None),
+    };
+    let Ok(Some(tiff::decoder::ifd::Value::Rational(n, d))) = dec.find_tag(Tag::XResolution) else {
+        return Ok(None);
+    };
+    if n == 0 || d == 0 {
+        return Ok(None);
+    }
+    let per_unit = n as f64 / d as f64;
+    if unit == 2 && [72.0, 96.0, 150.0, 300.0, 600.0].contains(&per_unit) {
+        log::info!(
+            "{}: records {per_unit} dpi, a screen or print default, not an object pixel size",
+            path.display()
+        );
+        return Ok(None);
+    }
+    Ok(Some((
+        um_per_unit / per_unit,
+        PixelSizeSource::TiffResolution,
+    )))
 }
 
 /// Reads a single-channel float32/float64 TIFF. The pixel size comes from a
@@ -117,31 +250,55 @@ fn to_u16(v: f32) -> u16 {
     (v.clamp(0.0, 1.0) * 65535.0).round() as u16
 }
 
-/// Writes a full-scale RGB image in the given format.
+/// Writes a full-scale RGB image in the given format, recording the grid's pixel size
+/// (PNG `pHYs`, TIFF resolution tags).
 pub fn write_rgb(
     path: &Path,
     img: &Grid<[f32; 3]>,
     format: ImageFormat,
 ) -> Result<(), ImageIoError> {
     let (w, h) = (img.nx() as u32, img.ny() as u32);
-    let result = match format {
-        ImageFormat::Png8 => {
-            let buf: Vec<u8> = img
-                .data()
-                .iter()
-                .flat_map(|p| p.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
-                .collect();
-            image::RgbImage::from_raw(w, h, buf).map(|b| b.save(path))
+    let file = File::create(path).map_err(|e| io_err(path, e))?;
+    let out = BufWriter::new(file);
+    match format {
+        ImageFormat::Png8 | ImageFormat::Png16 => {
+            let mut enc = png::Encoder::new(out, w, h);
+            enc.set_color(png::ColorType::Rgb);
+            let ppm = (1e6 / img.pixel_um()).round();
+            if img.pixel_um().is_finite() && ppm >= 1.0 && ppm <= u32::MAX as f64 {
+                enc.set_pixel_dims(Some(png::PixelDimensions {
+                    xppu: ppm as u32,
+                    yppu: ppm as u32,
+                    unit: png::Unit::Meter,
+                }));
+            }
+            let buf: Vec<u8> = if format == ImageFormat::Png8 {
+                enc.set_depth(png::BitDepth::Eight);
+                img.data()
+                    .iter()
+                    .flat_map(|p| p.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
+                    .collect()
+            } else {
+                enc.set_depth(png::BitDepth::Sixteen);
+                img.data()
+                    .iter()
+                    .flat_map(|p| p.map(|v| to_u16(v).to_be_bytes()))
+                    .flatten()
+                    .collect()
+            };
+            let mut wr = enc.write_header().map_err(|e| fmt_err(path, e))?;
+            wr.write_image_data(&buf).map_err(|e| fmt_err(path, e))?;
+            wr.finish().map_err(|e| fmt_err(path, e))
         }
-        ImageFormat::Png16 | ImageFormat::Tiff16 => {
+        ImageFormat::Tiff16 => {
             let buf: Vec<u16> = img.data().iter().flat_map(|p| p.map(to_u16)).collect();
-            image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(w, h, buf).map(|b| b.save(path))
+            let mut enc = TiffEncoder::new(out).map_err(|e| fmt_err(path, e))?;
+            let mut im = enc
+                .new_image::<colortype::RGB16>(w, h)
+                .map_err(|e| fmt_err(path, e))?;
+            write_tiff_resolution(im.encoder(), img.pixel_um()).map_err(|e| fmt_err(path, e))?;
+            im.write_data(&buf).map_err(|e| fmt_err(path, e))
         }
-    };
-    match result {
-        Some(Ok(())) => Ok(()),
-        Some(Err(e)) => Err(fmt_err(path, e)),
-        None => Err(fmt_err(path, "image buffer size mismatch")),
     }
 }
 
@@ -218,6 +375,49 @@ mod tests {
         assert!(read_f32_tiff(&dir.path().join("missing.tiff")).is_err());
         std::fs::write(&p, b"not a tiff").unwrap();
         assert!(read_f32_tiff(&p).is_err());
+    }
+
+    #[test]
+    fn pixel_sizes_round_trip_through_png_and_tiff_tags() {
+        let dir = tempfile::tempdir().unwrap();
+        for um in [4.7, 9.41, 0.35, 12.5, 3.45] {
+            let g = Grid::from_fn_par(4, 3, um, |i, _| [i as f32 / 4.0, 0.2, 0.6]);
+            for (f, src) in [
+                (ImageFormat::Png8, PixelSizeSource::PngPhys),
+                (ImageFormat::Png16, PixelSizeSource::PngPhys),
+                (ImageFormat::Tiff16, PixelSizeSource::TiffResolution),
+            ] {
+                let p = dir.path().join(format!("i.{}", f.extension()));
+                write_rgb(&p, &g, f).unwrap();
+                assert_eq!(read_pixel_size(&p).unwrap(), Some((um, src)), "{um} {f:?}");
+            }
+        }
+        // A file without tags, and one at a print default of 300 dpi, record none.
+        let p = dir.path().join("plain.png");
+        image::RgbImage::new(3, 2).save(&p).unwrap();
+        assert_eq!(read_pixel_size(&p).unwrap(), None);
+        let p = dir.path().join("dpi.tiff");
+        let mut enc = TiffEncoder::new(File::create(&p).unwrap()).unwrap();
+        let mut im = enc.new_image::<colortype::RGB8>(2, 2).unwrap();
+        im.resolution(
+            tiff::tags::ResolutionUnit::Inch,
+            tiff::encoder::Rational { n: 300, d: 1 },
+        );
+        im.write_data(&[0u8; 12]).unwrap();
+        assert_eq!(read_pixel_size(&p).unwrap(), None);
+        // An inch-based resolution from another tool: 5080 dpi is 5 µm.
+        let p = dir.path().join("other.tiff");
+        let mut enc = TiffEncoder::new(File::create(&p).unwrap()).unwrap();
+        let mut im = enc.new_image::<colortype::RGB8>(2, 2).unwrap();
+        im.resolution(
+            tiff::tags::ResolutionUnit::Inch,
+            tiff::encoder::Rational { n: 5080, d: 1 },
+        );
+        im.write_data(&[0u8; 12]).unwrap();
+        assert_eq!(
+            read_pixel_size(&p).unwrap(),
+            Some((5.0, PixelSizeSource::TiffResolution))
+        );
     }
 
     #[test]
