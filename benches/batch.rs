@@ -69,20 +69,22 @@ fn main() {
         x3p: true,
         profile: None,
         solver_progress: None,
+        force: false,
     };
-    let r = run_batch(&job, &images, &dir.join("out"), |_, _| {}).unwrap();
+    let opts = oneshot_brdf::reconstruct::batch::BatchOptions::default();
+    let r = run_batch(&job, &images, &dir.join("out"), &opts, |_, _| {}).unwrap();
     println!(
         "batch of 100 × 1024² on {} threads: {} ok, {} failed, {:.1} s, {:.2} images/s",
         rayon::current_num_threads(),
         r.ok,
-        r.failed.len(),
+        r.failed,
         r.elapsed_s,
         r.images_per_s
     );
-    for (p, why) in r.failed.iter().take(3) {
-        println!("  failed: {}: {why}", p.display());
+    for e in r.images.iter().filter_map(|i| i.error.as_ref()).take(3) {
+        println!("  failed: {e}");
     }
-    if r.failed.is_empty() {
+    if r.failed == 0 {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

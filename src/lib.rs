@@ -16,6 +16,7 @@
 //! * [`grid`] – the 2D field type with physical spacing.
 //! * [`imageio`] – TIFF/PNG input and output.
 //! * [`simulate`] – the scene simulator job.
+//! * [`outdir`] – output folders a run owns; files written whole or not at all.
 
 pub mod calib;
 pub mod camera;
@@ -24,6 +25,7 @@ pub mod grid;
 pub mod hue;
 pub mod imageio;
 pub mod metrology;
+pub mod outdir;
 pub mod protocol;
 pub mod reconstruct;
 pub mod render;

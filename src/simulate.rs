@@ -27,14 +27,9 @@ pub enum SimulateError {
     /// An output could not be written.
     #[error("cannot write output: {0}")]
     Output(#[from] ImageIoError),
-    /// The output folder could not be created.
-    #[error("cannot create output folder {path}: {source}")]
-    OutDir {
-        /// The folder.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
+    /// The output folder is not ours, or a file could not be written whole.
+    #[error(transparent)]
+    OutDir(#[from] crate::outdir::OutDirError),
 }
 
 /// A validated simulation request.
@@ -52,6 +47,8 @@ pub struct SimulateConfig {
     pub seed: Option<u64>,
     /// Force the noiseless expected image.
     pub noiseless: bool,
+    /// Write into an output folder that oneshot-brdf did not write.
+    pub force: bool,
 }
 
 /// What a simulation produced.
@@ -90,15 +87,14 @@ impl SimulateConfig {
             format,
             seed: None,
             noiseless: false,
+            force: false,
         })
     }
 
     /// Renders the scene and writes every output.
     pub fn run(&self) -> Result<SimulateReport, SimulateError> {
-        std::fs::create_dir_all(&self.out_dir).map_err(|source| SimulateError::OutDir {
-            path: self.out_dir.display().to_string(),
-            source,
-        })?;
+        let mut out =
+            crate::outdir::OutDir::claim(&self.out_dir, "oneshot-brdf simulate", self.force)?;
         let t0 = Instant::now();
         let fields = self.scene.fields(self.system.pixel_um)?;
         let mut camera = self.scene.camera.clone().unwrap_or_default();
@@ -111,17 +107,12 @@ impl SimulateConfig {
         let render_s = t0.elapsed().as_secs_f64();
 
         let mut files = Vec::new();
-        let img_path = self
-            .out_dir
-            .join(format!("image.{}", self.format.extension()));
-        write_rgb(&img_path, &image, self.format)?;
-        files.push(img_path);
+        let img_name = format!("image.{}", self.format.extension());
+        files.push(out.commit(&img_name, |p| write_rgb(p, &image, self.format))?);
         let theta_deg: Grid<f32> = fields.theta_rad.map_par(|t| t.to_degrees() as f32);
         let height: Grid<f32> = fields.height_um.map_par(|h| *h as f32);
         for (name, g) in [("theta_deg.tiff", &theta_deg), ("height_um.tiff", &height)] {
-            let p = self.out_dir.join(name);
-            write_f32_tiff(&p, g)?;
-            files.push(p);
+            files.push(out.commit(name, |p| write_f32_tiff(p, g))?);
         }
         let (lo, _) = renderer.filter().informative_range_mm();
         let dead_zone_theta_deg = (lo / self.system.imaging_focal_length_mm)
@@ -146,15 +137,9 @@ impl SimulateConfig {
             "seed": seed,
             "report": report,
         });
-        let truth_path = self.out_dir.join("truth.json");
-        std::fs::write(
-            &truth_path,
-            serde_json::to_string_pretty(&truth).unwrap_or_default(),
-        )
-        .map_err(|source| SimulateError::OutDir {
-            path: truth_path.display().to_string(),
-            source,
-        })?;
+        let text = serde_json::to_string_pretty(&truth).unwrap_or_default();
+        let truth_path = out.commit("truth.json", |p| std::fs::write(p, &text))?;
+        out.finish()?;
         let mut report = report;
         report.files.push(truth_path);
         Ok(report)

@@ -103,13 +103,26 @@ fn a_batch_continues_past_a_bad_image() {
             .count()
             == 4
     );
+    let mut rd = csv::Reader::from_path(out.join("summary.csv")).unwrap();
+    let head = rd.headers().unwrap().clone();
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let rows: Vec<csv::StringRecord> = rd.records().map(|r| r.unwrap()).collect();
     assert!(
-        lines
-            .iter()
-            .any(|l| l.contains("inspection-mix.png") && l.contains("Dent"))
+        rows.iter()
+            .any(|r| r[0].contains("inspection-mix.png") && &r[col("polarity")] == "dent")
+    );
+    assert!(
+        rows.iter()
+            .all(|r| r[0].contains("broken.png") == (&r[col("status")] == "error"))
     );
     assert!(
         out.join("00001-convex-37um/height.tiff").exists()
             && out.join("00002-inspection-mix/summary.json").exists()
     );
+    // A failed image leaves no folder.
+    let entries: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!entries.iter().any(|e| e.contains("broken")), "{entries:?}");
 }

@@ -332,7 +332,11 @@ fn bad_input_is_refused_with_one_line_and_exit_code_2() {
         ),
         (
             vec!["--calib", fit, black.to_str().unwrap(), "-o", o_s],
-            "no level background",
+            "100 % of the pixels are dark",
+        ),
+        (
+            vec!["--calib", fit, img, "--pixel-size", "1e-9", "-o", o_s],
+            "pixel size",
         ),
         (
             vec!["--calib", fit, img, "--solver", "magic", "-o", o_s],

@@ -32,11 +32,13 @@ use std::time::Duration;
 ///   gonio-calibrate fit --sweep calib/sweep.csv -o calib/fit.json
 #[derive(Parser, Debug)]
 #[command(
+    name = "gonio-calibrate",
     version,
     about,
     long_about,
     verbatim_doc_comment,
-    args_conflicts_with_subcommands = true
+    args_conflicts_with_subcommands = true,
+    allow_negative_numbers = true
 )]
 struct Cli {
     #[command(subcommand)]
@@ -374,6 +376,11 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
 }
 
 fn main() -> ExitCode {
+    // A closed stdout ends the process quietly, as Unix tools do.
+    // SAFETY: resetting a signal's disposition to the default before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();

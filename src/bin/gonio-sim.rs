@@ -18,7 +18,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 ///
 /// Fault rates are probabilities per reply (disconnect: per request).
 #[derive(Parser, Debug)]
-#[command(version, about, long_about, verbatim_doc_comment)]
+#[command(
+    name = "gonio-sim",
+    version,
+    about,
+    long_about,
+    verbatim_doc_comment,
+    allow_negative_numbers = true
+)]
 struct Args {
     /// Path of the symbolic link to publish the port at (stable across simulated
     /// reconnects).
@@ -81,6 +88,11 @@ struct Args {
 }
 
 fn main() -> ExitCode {
+    // A closed stdout ends the process quietly, as Unix tools do.
+    // SAFETY: resetting a signal's disposition to the default before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let a = Args::parse();
     for (name, p) in [
         ("drop-reply", a.drop_reply),

@@ -2,13 +2,15 @@
 //! map α = θ/2 and the height map.
 
 use clap::Parser;
-use oneshot_brdf::reconstruct::batch::{BatchReport, expand_inputs, run_batch};
+use oneshot_brdf::reconstruct::batch::{BatchOptions, BatchReport, expand_inputs, run_batch};
 use oneshot_brdf::reconstruct::height::Polarity;
 use oneshot_brdf::reconstruct::input::parse_pixel_size_um;
 use oneshot_brdf::reconstruct::job::{AngleKind, AngleUnit, ProgressHook, ReconstructJob, Source};
 use oneshot_brdf::system::SystemDefinition;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Reconstruct the inclination map and the 3D height of a shiny surface from one image.
 ///
@@ -31,8 +33,30 @@ use std::process::ExitCode;
 ///   reconstruct --calib fit.json --dent 655,427 part.png -o out/part
 ///   reconstruct --calib fit.json images/ -o out/batch
 ///   reconstruct --angle-field theta.tiff --angle-unit deg --pixel-size 9.41um -o out/field
+///
+/// The pixel size comes from --pixel-size, else the image's own tags (PNG pHYs, TIFF
+/// resolution), else the calibration's system (with a warning). Results that may be
+/// wrong say so: a feature cut by the frame (touches_frame), slopes beyond the
+/// calibrated range (peak_is_lower_bound), many invalid pixels, a tilted background;
+/// summary.json and summary.csv then carry status "warning".
+///
+/// An output folder belongs to one run: a folder that oneshot-brdf did not write is
+/// refused unless --force; files of an earlier run that this one does not rewrite are
+/// removed; every file appears whole or not at all. Ctrl-C in a batch finishes the
+/// images under way, writes summary.csv of what finished; --resume continues.
+///
+/// Exit codes: 0 done (read the warnings), 2 bad input or usage (also: a batch with a
+/// failed image), 1 a failure while running (writing outputs), 130 interrupted.
 #[derive(Parser, Debug)]
-#[command(version, about, long_about, verbatim_doc_comment)]
+#[command(
+    name = "reconstruct",
+    version,
+    about,
+    long_about,
+    verbatim_doc_comment,
+    arg_required_else_help = true,
+    allow_negative_numbers = true
+)]
 struct Args {
     /// RGB image(s) (8/16-bit PNG or TIFF) or folders of them. With more than one image
     /// (or a folder) the batch mode writes OUT/NNNNN-NAME/ per image and
@@ -107,6 +131,13 @@ struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    /// Write into an output folder that oneshot-brdf did not write (its other files stay).
+    #[arg(long)]
+    force: bool,
+    /// Batch: take the images already finished in OUT (complete summary.json for the
+    /// same image) from there instead of redoing them.
+    #[arg(long, alias = "skip-existing")]
+    resume: bool,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -144,7 +175,22 @@ enum Outcome {
     Batch(BatchReport),
 }
 
-fn run(a: &Args) -> Result<Outcome, String> {
+/// A failure and its exit code.
+struct Failure(String, u8);
+
+impl From<String> for Failure {
+    fn from(s: String) -> Self {
+        Failure(s, 2)
+    }
+}
+
+impl From<&str> for Failure {
+    fn from(s: &str) -> Self {
+        Failure(s.into(), 2)
+    }
+}
+
+fn run(a: &Args, cancel: &AtomicBool) -> Result<Outcome, Failure> {
     let pixel_um = a
         .pixel_size
         .as_deref()
@@ -163,10 +209,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
         .map(|s| parse_xy(s))
         .collect::<Result<Vec<_>, _>>()?;
     if !(a.flat_theta_deg.is_finite() && a.flat_theta_deg >= 0.0) {
-        return Err(format!(
-            "--flat-theta-deg must be ≥ 0, got {}",
-            a.flat_theta_deg
-        ));
+        return Err(format!("--flat-theta-deg must be ≥ 0, got {}", a.flat_theta_deg).into());
     }
     let source = match (a.image.first(), &a.angle_field) {
         (Some(img), None) => Source::Image {
@@ -200,9 +243,10 @@ fn run(a: &Args) -> Result<Outcome, String> {
         x3p: !a.no_x3p,
         profile: a.profile.as_deref().map(parse_line).transpose()?,
         solver_progress: None,
+        force: a.force,
     };
     if a.image.len() > 1 || a.image.first().is_some_and(|p| p.is_dir()) {
-        let images = expand_inputs(&a.image)?;
+        let images = expand_inputs(&a.image).map_err(|e| e.to_string())?;
         let bar = indicatif::ProgressBar::new(images.len() as u64);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
@@ -210,9 +254,15 @@ fn run(a: &Args) -> Result<Outcome, String> {
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        let r = run_batch(&job, &images, &a.out, |d, _| bar.set_position(d as u64));
+        let opts = BatchOptions {
+            resume: a.resume,
+            cancel: Some(cancel),
+        };
+        let r = run_batch(&job, &images, &a.out, &opts, |d, _| {
+            bar.set_position(d as u64)
+        });
         bar.finish_and_clear();
-        return r.map(Outcome::Batch);
+        return r.map(Outcome::Batch).map_err(|e| Failure(e.to_string(), 1));
     }
     let mut job = job;
     let bar = a.solver.starts_with("dnn").then(|| {
@@ -234,7 +284,7 @@ fn run(a: &Args) -> Result<Outcome, String> {
     let r = job
         .run()
         .map(|r| Outcome::Single(Box::new(r)))
-        .map_err(|e| e.to_string());
+        .map_err(|e| Failure(e.to_string(), e.exit_code()));
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -242,9 +292,24 @@ fn run(a: &Args) -> Result<Outcome, String> {
 }
 
 fn main() -> ExitCode {
+    // A closed stdout (`reconstruct … | head -1`) ends the process quietly, as Unix
+    // tools do, instead of a panic in println!.
+    // SAFETY: resetting a signal's disposition to the default before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let a = Args::parse();
-    match run(&a) {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let c2 = cancel.clone();
+    let _ = ctrlc::set_handler(move || {
+        if c2.swap(true, Ordering::SeqCst) {
+            // A second Ctrl-C: stop now (every file already written is whole).
+            std::process::exit(130);
+        }
+        eprintln!("interrupted: finishing the images under way (Ctrl-C again to stop now)");
+    });
+    match run(&a, &cancel) {
         Ok(Outcome::Single(r)) => {
             for w in &r.warnings {
                 eprintln!("warning: {w}");
@@ -261,26 +326,36 @@ fn main() -> ExitCode {
                 println!("{}", serde_json::to_string_pretty(&r).unwrap_or_default());
             } else {
                 println!(
-                    "batch: {} ok, {} failed in {:.1} s ({:.2} images/s); summary in {}",
+                    "batch: {} ok ({} with warnings), {} failed, {} not run in {:.1} s ({:.2} images/s); summary in {}",
                     r.ok,
-                    r.failed.len(),
+                    r.warnings,
+                    r.failed,
+                    r.not_run,
                     r.elapsed_s,
                     r.images_per_s,
                     r.summary_csv.display()
                 );
             }
-            for (_, why) in &r.failed {
-                eprintln!("error: {why}");
+            for i in &r.images {
+                if let Some(e) = &i.error {
+                    eprintln!("error: {e}");
+                }
             }
-            if r.failed.is_empty() {
+            if r.not_run > 0 {
+                eprintln!(
+                    "interrupted: {} image(s) not run; run the same command with --resume to continue without redoing the finished ones",
+                    r.not_run
+                );
+                ExitCode::from(130)
+            } else if r.failed == 0 {
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(2)
             }
         }
-        Err(e) => {
+        Err(Failure(e, code)) => {
             eprintln!("error: {e}");
-            ExitCode::from(2)
+            ExitCode::from(code)
         }
     }
 }
@@ -288,11 +363,12 @@ fn main() -> ExitCode {
 fn print_report(r: &oneshot_brdf::reconstruct::job::ReconstructReport) {
     let t = &r.timings;
     println!(
-        "{}: {}×{} px at {:.3} µm, max inclination {:.3}°, {} feature(s); decode {:.3} s, angle {:.3} s, height {:.3} s, write {:.3} s",
+        "{}: {}×{} px at {:.3} µm ({:?}), max inclination {:.3}°, {} feature(s); decode {:.3} s, angle {:.3} s, height {:.3} s, write {:.3} s",
         r.input,
         r.size_px[0],
         r.size_px[1],
         r.pixel_um,
+        r.pixel_size_source,
         r.max_inclination_deg,
         r.features.len(),
         t.decode_s,
@@ -301,17 +377,26 @@ fn print_report(r: &oneshot_brdf::reconstruct::job::ReconstructReport) {
         t.write_s
     );
     if !r.features.is_empty() {
-        println!("  #  peak µm   volume mm³   footprint mm²  max α°   edge α°  polarity");
+        println!("  #  peak µm    volume mm³   footprint mm²  max α°   edge α°  polarity  flags");
         for f in &r.features {
+            let mut flags = Vec::new();
+            if f.peak_is_lower_bound {
+                flags.push("lower bound (over range)");
+            }
+            if f.touches_frame {
+                flags.push("touches frame");
+            }
             println!(
-                "  {:<2} {:>8.3} {:>12.6} {:>14.4} {:>7.3} {:>9.3}  {:?}",
+                "  {:<2} {}{:>8.3} {:>12.6} {:>14.4} {:>7.3} {:>9.3}  {:<8?}  {}",
                 f.label,
+                if f.peak_is_lower_bound { "≥" } else { " " },
                 f.peak_height_um,
                 f.volume_um3 * 1e-9,
                 f.footprint_mm2,
                 f.max_inclination_deg,
                 f.edge_contact_angle_deg,
-                f.polarity
+                f.polarity,
+                flags.join(", ")
             );
         }
     }

@@ -13,9 +13,14 @@ use std::process::ExitCode;
 /// float32 degrees), height_um.tiff (exact height, float32 µm) and truth.json into the
 /// output folder. Scene and system file formats: calib-data/README.md.
 ///
+/// The image records the pixel size (PNG pHYs, TIFF resolution tags), so reconstruct
+/// reads it back. The output folder belongs to this run: a folder oneshot-brdf did not
+/// write is refused unless --force, and files of an earlier run that this one does not
+/// rewrite (image.png after a tiff16 run) are removed. Exit codes: 0 done, 2 bad input.
+///
 /// Example: simulate --scene calib-data/scenes/paper-trig-1deg.json -o out/trig
 #[derive(Parser, Debug)]
-#[command(version, about, long_about, verbatim_doc_comment)]
+#[command(name = "simulate", version, about, long_about, verbatim_doc_comment)]
 struct Args {
     /// Scene file (JSON): frame size, pixel size, features.
     #[arg(long, value_name = "FILE")]
@@ -39,9 +44,17 @@ struct Args {
     /// Print the report as JSON instead of text.
     #[arg(long)]
     json: bool,
+    /// Write into an output folder that oneshot-brdf did not write (its other files stay).
+    #[arg(long)]
+    force: bool,
 }
 
 fn main() -> ExitCode {
+    // A closed stdout ends the process quietly, as Unix tools do.
+    // SAFETY: resetting a signal's disposition to the default before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let args = Args::parse();
     let run = || -> Result<_, oneshot_brdf::simulate::SimulateError> {
         let mut cfg = SimulateConfig::from_files(
@@ -52,6 +65,7 @@ fn main() -> ExitCode {
         )?;
         cfg.seed = args.seed;
         cfg.noiseless = args.noiseless;
+        cfg.force = args.force;
         cfg.run()
     };
     match run() {

@@ -37,19 +37,21 @@ fn bilinear(h: &Grid<f64>, x: f64, y: f64) -> f64 {
         + tx * ty * g(i + 1, j + 1)
 }
 
-/// Writes `profile.csv` and `profile.svg` into `dir`.
-pub fn write_profile(
-    dir: &Path,
-    samples: &[(f64, f64)],
-    label: &str,
-) -> Result<Vec<std::path::PathBuf>, String> {
-    let csv = dir.join("profile.csv");
-    let mut text = String::from("distance_um,height_um\n");
+/// Writes the samples as CSV (`distance_um,height_um`, NaN where invalid).
+pub fn write_profile_csv(path: &Path, samples: &[(f64, f64)]) -> Result<(), String> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let e = |e: csv::Error| format!("{}: {e}", path.display());
+    w.write_record(["distance_um", "height_um"]).map_err(e)?;
     for (d, h) in samples {
-        text.push_str(&format!("{d:.4},{h:.6}\n"));
+        w.write_record([format!("{d:.4}"), format!("{h:.6}")])
+            .map_err(e)?;
     }
-    std::fs::write(&csv, text).map_err(|e| format!("{}: {e}", csv.display()))?;
-    let svg = dir.join("profile.svg");
+    w.flush()
+        .map_err(|err| format!("{}: {err}", path.display()))
+}
+
+/// Plots the samples as SVG.
+pub fn write_profile_svg(svg: &Path, samples: &[(f64, f64)], label: &str) -> Result<(), String> {
     let finite: Vec<(f64, f64)> = samples
         .iter()
         .copied()
@@ -61,7 +63,7 @@ pub fn write_profile(
     let pad = ((hi - lo) * 0.1).max(1e-3);
     let xmax = samples.last().map_or(1.0, |p| p.0).max(1e-3);
     {
-        let root = SVGBackend::new(&svg, (900, 400)).into_drawing_area();
+        let root = SVGBackend::new(svg, (900, 400)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let mut c = ChartBuilder::on(&root)
             .caption(format!("Height profile {label}"), ("sans-serif", 18))
@@ -79,7 +81,7 @@ pub fn write_profile(
             .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())?;
     }
-    Ok(vec![csv, svg])
+    Ok(())
 }
 
 #[cfg(test)]

@@ -1,20 +1,56 @@
 //! Batch inspection: many images through one calibration, in parallel (rayon), one
-//! output folder per image (`OUT/<file stem>/`) and one `OUT/summary.csv` row per image
-//! and feature. A bad image is reported and skipped; the batch goes on.
+//! output folder per image (`OUT/<nnnnn>-<file stem>/`) and `OUT/summary.csv` with one
+//! row per image and feature (`status` ok, warning or error).
+//!
+//! A bad image is reported (by name) and skipped; the batch goes on, and a failed image
+//! leaves no folder. The root folder is owned like every output folder
+//! ([`crate::outdir`]): folders of an earlier batch that this one does not write are
+//! removed. When `cancel` is raised (Ctrl-C), no new image starts, the ones running
+//! finish, and `summary.csv` lists what finished; with `resume`, a later run takes
+//! every image whose folder already holds its complete `summary.json` from there
+//! instead of redoing it.
 
-use crate::reconstruct::job::{ReconstructJob, ReconstructReport, Source};
+use crate::outdir::OutDir;
+use crate::reconstruct::job::{ReconstructJob, Source};
 use rayon::prelude::*;
+use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
+
+/// The tool name recorded in a batch folder's manifest.
+pub const TOOL: &str = "oneshot-brdf reconstruct batch";
+
+/// One image of a batch.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ImageResult {
+    /// The image.
+    pub image: PathBuf,
+    /// `ok`, `warning`, `error`, or `not-run` (the batch was interrupted first).
+    pub status: String,
+    /// Its output folder (absent for a failed or skipped image).
+    pub out_dir: Option<PathBuf>,
+    /// Its `summary.json` content (the single-image report), when it ran.
+    pub summary: Option<Value>,
+    /// Why it failed.
+    pub error: Option<String>,
+    /// Taken from an earlier run (`resume`).
+    pub resumed: bool,
+}
 
 /// What a batch did.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct BatchReport {
-    /// Images reconstructed.
+    /// Images reconstructed (with or without warnings).
     pub ok: usize,
-    /// Images that failed, with the reason.
-    pub failed: Vec<(PathBuf, String)>,
+    /// Of those, images whose result carries warnings.
+    pub warnings: usize,
+    /// Images that failed.
+    pub failed: usize,
+    /// Images not run because the batch was interrupted.
+    pub not_run: usize,
+    /// Per image, in input order.
+    pub images: Vec<ImageResult>,
     /// `summary.csv`.
     pub summary_csv: PathBuf,
     /// Wall time, s.
@@ -23,14 +59,35 @@ pub struct BatchReport {
     pub images_per_s: f64,
 }
 
+/// How a batch runs.
+#[derive(Debug, Default)]
+pub struct BatchOptions<'a> {
+    /// Take finished images from an earlier run of the same batch.
+    pub resume: bool,
+    /// Stop starting images once set (Ctrl-C).
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+/// Why a batch could not run at all (a bad image only fails its own row).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BatchError {
+    /// The inputs.
+    #[error("{0}")]
+    Input(String),
+    /// The output folder or summary.
+    #[error(transparent)]
+    Output(#[from] crate::outdir::OutDirError),
+}
+
 /// Expands files and folders (a folder contributes its `.png`, `.tif`, `.tiff`,
 /// sorted) into the list of images.
-pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, BatchError> {
     let mut out = Vec::new();
     for p in inputs {
         if p.is_dir() {
             let mut v: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: {e}", p.display()))?
+                .map_err(|e| BatchError::Input(format!("{}: {e}", p.display())))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| {
                     f.extension().and_then(|e| e.to_str()).is_some_and(|e| {
@@ -40,10 +97,10 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
                 .collect();
             v.sort();
             if v.is_empty() {
-                return Err(format!(
+                return Err(BatchError::Input(format!(
                     "{}: folder holds no .png, .tif or .tiff image",
                     p.display()
-                ));
+                )));
             }
             out.extend(v);
         } else {
@@ -53,42 +110,149 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     Ok(out)
 }
 
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
+/// The columns of `summary.csv`.
+pub const CSV_HEADER: [&str; 17] = [
+    "image",
+    "status",
+    "feature",
+    "peak_height_um",
+    "peak_is_lower_bound",
+    "touches_frame",
+    "volume_um3",
+    "footprint_mm2",
+    "max_inclination_deg",
+    "edge_contact_angle_deg",
+    "polarity",
+    "invalid_px",
+    "over_range_px",
+    "Sa_um",
+    "Sq_um",
+    "Sz_um",
+    "message",
+];
+
+fn num(v: &Value, key: &str) -> String {
+    match v.get(key) {
+        Some(Value::Number(n)) => n.as_f64().map_or(String::new(), |x| format!("{x:.6}")),
+        Some(Value::Bool(b)) => b.to_string(),
+        Some(Value::String(s)) => s.clone(),
+        _ => String::new(),
     }
 }
 
-fn rows(image: &Path, r: &Result<ReconstructReport, String>) -> Vec<String> {
-    let name = csv_field(&image.display().to_string());
-    match r {
-        Err(e) => vec![format!(
-            "{name},,,,,,,,,,,{}",
-            csv_field(&format!("error: {e}"))
-        )],
-        Ok(rep) if rep.features.is_empty() => vec![format!("{name},0,,,,,,,,,,ok")],
-        Ok(rep) => rep
-            .features
-            .iter()
-            .map(|f| {
-                let iso = f.iso.as_ref();
-                format!(
-                    "{name},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:?},{},{},{},ok",
-                    f.label,
-                    f.peak_height_um,
-                    f.volume_um3,
-                    f.footprint_mm2,
-                    f.max_inclination_deg,
-                    f.edge_contact_angle_deg,
-                    f.polarity,
-                    iso.map_or(String::new(), |i| format!("{:.6}", i.Sa)),
-                    iso.map_or(String::new(), |i| format!("{:.6}", i.Sq)),
-                    iso.map_or(String::new(), |i| format!("{:.6}", i.Sz)),
-                )
-            })
-            .collect(),
+/// The CSV rows of one image (one per feature, or one for the image).
+fn rows(r: &ImageResult) -> Vec<Vec<String>> {
+    let name = r.image.display().to_string();
+    let mut base = vec![String::new(); CSV_HEADER.len()];
+    base[0] = name;
+    base[1] = r.status.clone();
+    let Some(s) = &r.summary else {
+        base[16] = r.error.clone().unwrap_or_default();
+        return vec![base];
+    };
+    base[16] = s
+        .get("warnings")
+        .and_then(Value::as_array)
+        .map(|w| {
+            w.iter()
+                .filter_map(Value::as_str)
+                .collect::<Vec<_>>()
+                .join(" | ")
+        })
+        .unwrap_or_default();
+    let features = s
+        .get("features")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
+    if features.is_empty() {
+        base[2] = "0".into();
+        return vec![base];
+    }
+    features
+        .iter()
+        .map(|f| {
+            let mut row = base.clone();
+            row[2] = f.get("label").map_or(String::new(), |l| l.to_string());
+            let keys = [
+                "peak_height_um",
+                "peak_is_lower_bound",
+                "touches_frame",
+                "volume_um3",
+                "footprint_mm2",
+                "max_inclination_deg",
+                "edge_contact_angle_deg",
+                "polarity",
+                "invalid_px",
+                "over_range_px",
+            ];
+            for (i, k) in keys.iter().enumerate() {
+                row[3 + i] = num(f, k);
+            }
+            let iso = f.get("iso").cloned().unwrap_or(Value::Null);
+            for (i, k) in ["Sa", "Sq", "Sz"].iter().enumerate() {
+                row[13 + i] = num(&iso, k);
+            }
+            row
+        })
+        .collect()
+}
+
+/// A finished image's summary in `dir` for `image`, if complete.
+fn finished(dir: &Path, image: &Path) -> Option<Value> {
+    let v: Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).ok()?).ok()?;
+    (v.get("input")?.as_str()? == image.display().to_string()).then_some(v)
+}
+
+fn run_one(
+    template: &ReconstructJob,
+    fit: &Path,
+    srgb: bool,
+    img: &Path,
+    dir: PathBuf,
+) -> ImageResult {
+    let existed = dir.exists();
+    let job = ReconstructJob {
+        source: Source::Image {
+            path: img.to_path_buf(),
+            fit: fit.to_path_buf(),
+            srgb,
+        },
+        out_dir: dir.clone(),
+        ..template.clone()
+    };
+    match job.run() {
+        Ok(rep) => {
+            let summary = serde_json::to_value(&rep).ok();
+            ImageResult {
+                image: img.to_path_buf(),
+                status: summary.as_ref().map_or("ok".into(), |s| num(s, "status")),
+                out_dir: Some(dir),
+                summary,
+                error: None,
+                resumed: false,
+            }
+        }
+        Err(e) => {
+            if !existed {
+                let _ = std::fs::remove_dir_all(&dir);
+            }
+            let msg = e.to_string();
+            let msg = if msg.contains(&img.display().to_string()) {
+                msg
+            } else {
+                format!("{}: {msg}", img.display())
+            };
+            log::info!("{msg}");
+            ImageResult {
+                image: img.to_path_buf(),
+                status: "error".into(),
+                out_dir: None,
+                summary: None,
+                error: Some(msg),
+                resumed: false,
+            }
+        }
     }
 }
 
@@ -97,55 +261,81 @@ pub fn run_batch(
     template: &ReconstructJob,
     images: &[PathBuf],
     out_root: &Path,
+    opts: &BatchOptions,
     progress: impl Fn(usize, usize) + Sync,
-) -> Result<BatchReport, String> {
+) -> Result<BatchReport, BatchError> {
     let Source::Image { fit, srgb, .. } = &template.source else {
-        return Err("a batch needs images and --calib".into());
+        return Err(BatchError::Input("a batch needs images and --calib".into()));
     };
-    std::fs::create_dir_all(out_root).map_err(|e| format!("{}: {e}", out_root.display()))?;
+    let mut root = OutDir::claim(out_root, TOOL, template.force)?;
     let t0 = Instant::now();
     let done = AtomicUsize::new(0);
-    let results: Vec<(PathBuf, Result<ReconstructReport, String>)> = images
-        .par_iter()
+    let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::SeqCst));
+    let names: Vec<String> = images
+        .iter()
         .enumerate()
         .map(|(k, img)| {
             let stem = img.file_stem().and_then(|s| s.to_str()).unwrap_or("image");
-            let job = ReconstructJob {
-                source: Source::Image {
-                    path: img.clone(),
-                    fit: fit.clone(),
-                    srgb: *srgb,
-                },
-                out_dir: out_root.join(format!("{k:05}-{stem}")),
-                ..template.clone()
-            };
-            let r = job.run().map_err(|e| e.to_string());
-            if let Err(e) = &r {
-                log::info!("{}: {e}", img.display());
-            }
-            progress(done.fetch_add(1, Ordering::SeqCst) + 1, images.len());
-            (img.clone(), r)
+            format!("{k:05}-{stem}")
         })
         .collect();
-    let mut csv = String::from(
-        "image,feature,peak_height_um,volume_um3,footprint_mm2,max_inclination_deg,edge_contact_angle_deg,polarity,Sa_um,Sq_um,Sz_um,status\n",
-    );
-    for (img, r) in &results {
-        for row in rows(img, r) {
-            csv.push_str(&row);
-            csv.push('\n');
+    let results: Vec<ImageResult> = images
+        .par_iter()
+        .zip(&names)
+        .map(|(img, name)| {
+            let dir = out_root.join(name);
+            let r = if opts.resume
+                && let Some(s) = finished(&dir, img)
+            {
+                ImageResult {
+                    image: img.clone(),
+                    status: num(&s, "status"),
+                    out_dir: Some(dir),
+                    summary: Some(s),
+                    error: None,
+                    resumed: true,
+                }
+            } else if cancelled() {
+                ImageResult {
+                    image: img.clone(),
+                    status: "not-run".into(),
+                    out_dir: None,
+                    summary: None,
+                    error: None,
+                    resumed: false,
+                }
+            } else {
+                run_one(template, fit, *srgb, img, dir)
+            };
+            progress(done.fetch_add(1, Ordering::SeqCst) + 1, images.len());
+            r
+        })
+        .collect();
+    for (r, name) in results.iter().zip(&names) {
+        if r.out_dir.is_some() || (r.status == "not-run" && root.had(name)) {
+            root.record(name);
         }
     }
-    let summary_csv = out_root.join("summary.csv");
-    std::fs::write(&summary_csv, csv).map_err(|e| format!("{}: {e}", summary_csv.display()))?;
+    let summary_csv = root.commit("summary.csv", |p| -> Result<(), csv::Error> {
+        let mut w = csv::Writer::from_path(p)?;
+        w.write_record(CSV_HEADER)?;
+        for r in &results {
+            for row in rows(r) {
+                w.write_record(&row)?;
+            }
+        }
+        w.flush()?;
+        Ok(())
+    })?;
+    root.finish()?;
     let elapsed_s = t0.elapsed().as_secs_f64();
-    let failed: Vec<(PathBuf, String)> = results
-        .into_iter()
-        .filter_map(|(p, r)| r.err().map(|e| (p, e)))
-        .collect();
+    let count = |s: &str| results.iter().filter(|r| r.status == s).count();
     Ok(BatchReport {
-        ok: images.len() - failed.len(),
-        failed,
+        ok: count("ok") + count("warning"),
+        warnings: count("warning"),
+        failed: count("error"),
+        not_run: count("not-run"),
+        images: results,
         summary_csv,
         elapsed_s,
         images_per_s: images.len() as f64 / elapsed_s.max(1e-9),

@@ -28,8 +28,13 @@ pub struct FeatureSummary {
     pub bbox_px: [usize; 4],
     /// Polarity used.
     pub polarity: Polarity,
-    /// Largest |height|, µm.
+    /// Largest |height| above (bump) or below (dent) its base, µm.
     pub peak_height_um: f64,
+    /// The feature whose enclosed flat plateau this one stands on (a particle on a
+    /// crater's floor); `None` on the level background.
+    pub stands_on: Option<usize>,
+    /// Height of its base: 0 on the background, the plateau's height otherwise, µm.
+    pub base_height_um: f64,
     /// Pixel of the peak `[x, y]`.
     pub peak_px: [usize; 2],
     /// Volume above (bump) or below (dent) the reference, µm³.
@@ -42,6 +47,16 @@ pub struct FeatureSummary {
     pub edge_contact_angle_deg: f64,
     /// Invalid pixels filled before solving.
     pub filled_px: usize,
+    /// The feature reaches the frame border: its heights are relative to the reference
+    /// seen in the frame; the part beyond the frame is unknown.
+    pub touches_frame: bool,
+    /// Pixels of the feature without a valid angle (NaN in the maps).
+    pub invalid_px: usize,
+    /// Of those, pixels whose slope lies beyond the calibrated range (filled by the job).
+    pub over_range_px: usize,
+    /// The peak and volume are lower bounds (slopes beyond the range were solved at the
+    /// top of the range).
+    pub peak_is_lower_bound: bool,
     /// ISO 25178-2 height parameters over the bounding box (filled in by the job).
     pub iso: Option<crate::metrology::iso::IsoHeight>,
     /// The solver's report.
@@ -57,9 +72,11 @@ pub struct HeightResult {
     pub features: Vec<FeatureSummary>,
     /// Pixels in the level background.
     pub background_px: usize,
-    /// Median α of non-flat border pixels when most of the border is not flat, degrees:
-    /// the reference is probably tilted.
+    /// Median α of non-flat border pixels when most of the border is not flat and
+    /// nearly uniform, degrees: the reference is probably tilted.
     pub background_tilt_deg: Option<f64>,
+    /// Feature label per pixel (0: background), row-major.
+    pub label: Vec<u32>,
 }
 
 /// Why heights could not be computed.
@@ -110,7 +127,8 @@ fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>
     // connected through flat pixels to the flat ground outside every box (or to the
     // frame border) are background.
     let in_box = box_mask(&boxes, nx, ny);
-    let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny);
+    let mut reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny, false);
+    frame_flats(&bg, &mut reached, &in_box, &boxes, nx, ny);
     // Each enclosed flat patch (4-connected) joins the cluster that encloses it: one
     // that touches it and whose box holds all of it (the boundary of a 4-connected
     // patch is 8-connected, so one cluster surrounds it), not merely the first box
@@ -160,6 +178,83 @@ fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>
     (bg, label, comps)
 }
 
+/// Flat patches inside the boxes that reach the frame border but not the background
+/// outside the boxes: level background cut off by a feature that spans the frame (the
+/// corners of a frame the feature fills), or a flat crest or plateau that the frame
+/// cuts (a weld bead's crest runs to the border). A patch is taken as background when
+/// the frame shows no other, or when it is at least [`THICK_PX`] pixels deep (a crest
+/// is a line one or two pixels wide); the others stay with their feature.
+fn frame_flats(
+    bg: &[bool],
+    reached: &mut [bool],
+    in_box: &[bool],
+    boxes: &[[usize; 4]],
+    nx: usize,
+    ny: usize,
+) {
+    let on_frame = |k: usize| {
+        let (x, y) = (k % nx, k / nx);
+        x == 0 || y == 0 || x + 1 == nx || y + 1 == ny
+    };
+    let other = bg.iter().zip(in_box).any(|(b, i)| *b && !*i) || reached.iter().any(|r| *r);
+    let mut seen = vec![false; nx * ny];
+    for &b in boxes {
+        for k0 in box_pixels(b, nx) {
+            if !bg[k0] || reached[k0] || seen[k0] || !on_frame(k0) {
+                continue;
+            }
+            seen[k0] = true;
+            let mut patch = vec![k0];
+            let mut head = 0;
+            while head < patch.len() {
+                let k = patch[head];
+                head += 1;
+                for q in neighbours4(k, nx, ny) {
+                    if bg[q] && !reached[q] && !seen[q] {
+                        seen[q] = true;
+                        patch.push(q);
+                    }
+                }
+            }
+            if !other || depth_px(&patch, bg, nx, ny) >= THICK_PX {
+                patch.iter().for_each(|&k| reached[k] = true);
+            }
+        }
+    }
+}
+
+/// A frame-touching flat patch at least this deep (pixels from its edge) is background.
+pub const THICK_PX: usize = 3;
+
+/// How many pixels deep a patch is: the largest 4-distance from a pixel of the patch to
+/// a non-flat pixel (the frame border does not count as an edge).
+fn depth_px(patch: &[usize], bg: &[bool], nx: usize, ny: usize) -> usize {
+    let mut dist: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+    let mut queue = std::collections::VecDeque::new();
+    for &k in patch {
+        if neighbours4(k, nx, ny).any(|q| !bg[q]) {
+            dist.insert(k, 1);
+            queue.push_back(k);
+        }
+    }
+    let inside: std::collections::HashSet<usize> = patch.iter().copied().collect();
+    let mut best = usize::from(!queue.is_empty());
+    while let Some(k) = queue.pop_front() {
+        let d = dist[&k];
+        best = best.max(d);
+        if best >= THICK_PX {
+            return best;
+        }
+        for q in neighbours4(k, nx, ny) {
+            if inside.contains(&q) && !dist.contains_key(&q) {
+                dist.insert(q, d + 1);
+                queue.push_back(q);
+            }
+        }
+    }
+    if best == 0 { THICK_PX } else { best }
+}
+
 /// Solves every feature of the θ field (degrees, NaN invalid).
 pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, HeightError> {
     let (nx, ny, pix_um) = (theta_deg.nx(), theta_deg.ny(), theta_deg.pixel_um());
@@ -181,43 +276,135 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
         .filter(|&&k| !bg[k] && theta_deg.data()[k].is_finite())
         .map(|&k| theta_deg.data()[k] / 2.0)
         .collect();
-    let background_tilt_deg = (non_flat.len() * 2 > border.len()).then(|| {
-        let mut v = non_flat.clone();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    });
-    let results: Vec<Result<FeatureOut, HeightError>> = comps
-        .par_iter()
-        .enumerate()
-        .map(|(i, pix)| solve_feature(theta_deg, &bg, &label, i + 1, pix, p))
-        .collect();
-    crate::reconstruct::lap(&mut t, "feature solves");
+    // A tilted plate reads one θ all round the border; a feature cut by the frame
+    // reads many, and is reported as touching the frame instead.
+    let background_tilt_deg = (non_flat.len() * 2 > border.len())
+        .then(|| {
+            let mut v = non_flat.clone();
+            v.sort_by(f64::total_cmp);
+            let q = |f: f64| v[((v.len() - 1) as f64 * f) as usize];
+            (q(0.9) - q(0.1) <= 0.25 * q(0.5) + 0.01).then(|| q(0.5))
+        })
+        .flatten();
+    let plateaus = nested_on(&comps, &bg, &label, theta_deg, p.flat_theta_deg);
     let mut height = Grid::filled(nx, ny, pix_um, 0.0f64);
-    let mut features = Vec::with_capacity(results.len());
-    for r in results {
-        let (vals, summary) = r?;
-        for (k, v) in vals {
-            height.data_mut()[k] = v;
+    let mut summaries: Vec<Option<FeatureSummary>> = vec![None; comps.len()];
+    // Features with a reference of their own first (in parallel); then, level by level,
+    // the features standing on a plateau enclosed by a solved one, from that plateau.
+    loop {
+        let ready: Vec<usize> = (0..comps.len())
+            .filter(|&i| {
+                summaries[i].is_none()
+                    && plateaus[i]
+                        .as_ref()
+                        .is_none_or(|(owner, _)| summaries[*owner].is_some())
+            })
+            .collect();
+        if ready.is_empty() {
+            break;
         }
-        features.push(summary);
+        let h = &height;
+        let results: Vec<Result<FeatureOut, HeightError>> = ready
+            .par_iter()
+            .map(|&i| {
+                let base = plateaus[i].as_ref().map(|(owner, rim)| {
+                    let mean = rim.iter().map(|&k| h.data()[k]).sum::<f64>() / rim.len() as f64;
+                    (*owner as u32 + 1, mean)
+                });
+                solve_feature(theta_deg, &bg, &label, i + 1, &comps[i], base, p)
+            })
+            .collect();
+        for (&i, r) in ready.iter().zip(results) {
+            let (vals, summary) = r?;
+            for (k, v) in vals {
+                height.data_mut()[k] = v;
+            }
+            summaries[i] = Some(summary);
+        }
+    }
+    crate::reconstruct::lap(&mut t, "feature solves");
+    // What is left stands on nothing solved (cannot happen with a level border).
+    let mut features = Vec::with_capacity(comps.len());
+    for (i, s) in summaries.into_iter().enumerate() {
+        match s {
+            Some(s) => features.push(s),
+            None => {
+                let (vals, s) = solve_feature(theta_deg, &bg, &label, i + 1, &comps[i], None, p)?;
+                for (k, v) in vals {
+                    height.data_mut()[k] = v;
+                }
+                features.push(s);
+            }
+        }
     }
     Ok(HeightResult {
         height_um: height,
         features,
         background_px,
         background_tilt_deg,
+        label,
     })
 }
 
 /// Heights of one feature's pixels (frame index, µm) and its summary.
 type FeatureOut = (Vec<(usize, f64)>, FeatureSummary);
 
+/// For each feature with no level background next to it, the enclosing feature whose
+/// flat plateau it stands on (a particle on a crater's floor, a bump on a mesa) and the
+/// plateau pixels next to it; `None` for features that touch the background.
+#[allow(clippy::type_complexity)]
+fn nested_on(
+    comps: &[Vec<usize>],
+    bg: &[bool],
+    label: &[u32],
+    theta: &Grid<f64>,
+    flat: f64,
+) -> Vec<Option<(usize, Vec<usize>)>> {
+    let (nx, ny) = (theta.nx(), theta.ny());
+    comps
+        .par_iter()
+        .enumerate()
+        .map(|(i, pix)| {
+            let id = i as u32 + 1;
+            if pix.iter().any(|&k| neighbours4(k, nx, ny).any(|q| bg[q])) {
+                return None;
+            }
+            let mut rim: Vec<(u32, usize)> = pix
+                .iter()
+                .flat_map(|&k| neighbours4(k, nx, ny))
+                .filter(|&q| label[q] != id && label[q] != 0 && theta.data()[q] <= flat)
+                .map(|q| (label[q], q))
+                .collect();
+            rim.sort_unstable();
+            rim.dedup();
+            // The owner with the most rim pixels.
+            let mut best: Option<(u32, usize)> = None;
+            let mut j = 0;
+            while j < rim.len() {
+                let l = rim[j].0;
+                let n = rim[j..].iter().take_while(|r| r.0 == l).count();
+                if best.is_none_or(|b| n > b.1) {
+                    best = Some((l, n));
+                }
+                j += n;
+            }
+            best.map(|(l, _)| {
+                let cells = rim.iter().filter(|r| r.0 == l).map(|r| r.1).collect();
+                (l as usize - 1, cells)
+            })
+        })
+        .collect()
+}
+
+/// Solves one feature: from the level background, or, with `base = (owner label,
+/// height µm)`, from the owner's flat pixels around it, which stand at that height.
 fn solve_feature(
     theta: &Grid<f64>,
     bg: &[bool],
     label: &[u32],
     id: usize,
     pix: &[usize],
+    base: Option<(u32, f64)>,
     p: &HeightParams,
 ) -> Result<FeatureOut, HeightError> {
     let (nx, ny) = (theta.nx(), theta.ny());
@@ -244,7 +431,9 @@ fn solve_feature(
         for i in 0..w {
             let k = (cy0 + j) * nx + cx0 + i;
             let c = j * w + i;
-            if bg[k] {
+            let plateau = base
+                .is_some_and(|(owner, _)| label[k] == owner && theta.data()[k] <= p.flat_theta_deg);
+            if bg[k] || plateau {
                 cells[c] = Cell::Reference;
             } else if label[k] as usize == id {
                 cells[c] = Cell::Unknown;
@@ -277,7 +466,7 @@ fn solve_feature(
         let c = (y - cy0) * w + (x - cx0);
         let hv = sol.height_um[c];
         let v = if valid[c] && hv.is_finite() {
-            sign * hv
+            base.map_or(0.0, |b| b.1) + sign * hv
         } else {
             f64::NAN
         };
@@ -314,6 +503,8 @@ fn solve_feature(
         bbox_px: [x0, y0, x1, y1],
         polarity: pol,
         peak_height_um: peak,
+        stands_on: base.map(|b| b.0 as usize),
+        base_height_um: base.map_or(0.0, |b| b.1),
         peak_px,
         volume_um3: vol,
         footprint_mm2: pix.len() as f64 * area_um2 * 1e-6,
@@ -324,6 +515,10 @@ fn solve_feature(
             0.0
         },
         filled_px,
+        touches_frame: x0 == 0 || y0 == 0 || x1 + 1 == nx || y1 + 1 == ny,
+        invalid_px: filled_px,
+        over_range_px: 0,
+        peak_is_lower_bound: false,
         iso: None,
         solve: sol.report,
     };
@@ -427,6 +622,30 @@ mod tests {
         let expect = 12.0 * 5.0 * (0.5f64.to_radians()).tan();
         assert!((top - expect).abs() < 0.1 * expect, "{top} vs {expect}");
         assert!(r.background_tilt_deg.is_none());
+    }
+
+    #[test]
+    fn a_bump_on_an_enclosed_plateau_stands_on_it() {
+        // A mesa (ring of θ = 1° from r = 20 to 30 around a flat top) with a cone
+        // (θ = 1°, radius 8) on its top: the cone has no background next to it.
+        let (px, t) = (5.0, (0.5f64.to_radians()).tan());
+        let g = Grid::from_fn_par(80, 80, px, |i, j| {
+            let r = ((i as f64 - 39.5).powi(2) + (j as f64 - 39.5).powi(2)).sqrt();
+            if (20.0..30.0).contains(&r) || r < 8.0 {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        let r = run(&g).unwrap();
+        assert_eq!(r.features.len(), 2, "{:?}", r.features);
+        let top = 10.0 * px * t;
+        let cone = r.features.iter().find(|f| f.stands_on.is_some()).unwrap();
+        assert!((cone.base_height_um - top).abs() < 0.1 * top, "{cone:?}");
+        let apex = *r.height_um.get(40, 40);
+        let expect = top + 8.0 * px * t;
+        assert!((apex - expect).abs() < 0.1 * expect, "{apex} vs {expect}");
+        assert!((cone.peak_height_um - 8.0 * px * t).abs() < 0.15 * 8.0 * px * t);
     }
 
     #[test]

@@ -243,13 +243,12 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     lap(&mut t, "clusters");
     let in_box = box_mask(&boxes, nx, ny);
     // Inside the boxes, background is what connects through dead-zone pixels to the
-    // background outside every box (or to the frame border).
-    let reached = flood_from_outside(&zero_mask, &in_box, &boxes, nx, ny);
+    // background outside every box. Dead-zone pixels on the frame border are not background by themselves: where a
+    // feature is cut by the frame, the lines where u crosses a multiple of 360° reach
+    // the border too. So the flood starts only from the dead zone outside every box,
+    // and each remaining dead-zone patch is classified below by its hue.
+    let reached = flood_from_outside(&zero_mask, &in_box, &boxes, nx, ny, false);
     lap(&mut t, "background flood");
-    // u lives only inside the boxes: every pixel outside them is dead zone (θ = 0) or
-    // unreadable, and the growth never leaves the boxes. Outside them u is never read
-    // (the growth masks its windows to the boxes), so it stays untouched zero pages;
-    // inside, NaN (still to unwrap) or the seed's start value.
     let mut u: Vec<f32> = vec![0.0; n];
     for &b in &boxes {
         for y in b[1]..=b[3] {
@@ -263,54 +262,24 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             }
         }
     }
-    lap(&mut t, "seeds");
-    let mut seen = reached;
-    // Interior dead-zone patches where the hue *starts* (candidates; used only if the
-    // growth from the background alone goes wrong, see below).
-    let mut interior: Vec<Vec<usize>> = Vec::new();
-    for &b in &boxes {
-        for s0 in box_pixels(b, nx) {
-            if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
-                continue;
-            }
-            seen[s0] = true;
-            let mut members = vec![s0];
-            let mut i = 0;
-            while i < members.len() {
-                let k = members[i];
-                i += 1;
-                for q in neighbours4(k, nx, ny) {
-                    if !seen[q] && zero_mask[q] {
-                        seen[q] = true;
-                        members.push(q);
-                    }
-                }
-            }
-            let (mut above, mut below) = (0usize, 0usize);
-            for &k in &members {
-                for q in neighbours4(k, nx, ny) {
-                    if !zero_mask[q] && wv[q].is_finite() {
-                        if wv[q] < 180.0 {
-                            above += 1
-                        } else {
-                            below += 1
-                        }
-                    }
-                }
-            }
-            if members.len() >= 3 && above >= 3 && below * 20 <= above {
-                interior.push(members);
-            }
+    let patches = dead_zone_patches(&zero_mask, &wv, &u, reached, &boxes, nx, ny);
+    // A patch on the frame border where the hue starts is level background cut by the
+    // frame (a corner of a frame filled by a feature): it seeds like the background.
+    for p in &patches.frame_flats {
+        for &k in p {
+            u[k] = start_value(wv[k]);
         }
     }
-    lap(&mut t, "interior patches");
-    // No background at all (nothing outside the boxes, nothing reached): every
-    // dead-zone pixel seeds.
+    let interior = patches.interior;
+    lap(&mut t, "seeds and patches");
+    // No background at all (nothing outside the boxes, nothing reached) and no patch
+    // where the hue starts: every dead-zone pixel seeds. (With such patches, the
+    // cut-off regrow below starts from them.)
     let background_outside = zero_mask.par_iter().zip(&in_box).any(|(z, b)| *z && !*b);
     let any_reached = boxes
         .iter()
         .any(|&b| box_pixels(b, nx).any(|k| !u[k].is_nan()));
-    if !background_outside && !any_reached {
+    if !background_outside && !any_reached && interior.is_empty() {
         for &b in &boxes {
             for k in box_pixels(b, nx) {
                 if zero_mask[k] {
@@ -319,7 +288,6 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             }
         }
     }
-    drop(seen);
     // Quality-guided growth, from the background alone first. Smooth features unwrap
     // correctly from outside (their apex comes out at u ≈ 0 by itself). A hue jump of
     // more than 180° at a slope discontinuity (a droplet's rim) takes a wrong branch,
@@ -402,6 +370,76 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
         invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),
     }
+}
+
+/// The dead-zone patches (4-connected) inside the boxes that the background flood did
+/// not reach, kept where the hue *starts* (the descent rises on every side: w just
+/// above 0 around it, rarely just below 360, as where u crosses a multiple of 360°).
+struct Patches {
+    /// Such patches on the frame border: level background cut off by a feature that
+    /// fills the frame between them and the rest.
+    frame_flats: Vec<Vec<usize>>,
+    /// Such patches inside the frame (an apex, a droplet's flat top): extra seeds.
+    interior: Vec<Vec<usize>>,
+}
+
+fn dead_zone_patches(
+    zero_mask: &[bool],
+    wv: &[f32],
+    u: &[f32],
+    mut seen: Vec<bool>,
+    boxes: &[[usize; 4]],
+    nx: usize,
+    ny: usize,
+) -> Patches {
+    let mut out = Patches {
+        frame_flats: Vec::new(),
+        interior: Vec::new(),
+    };
+    let on_frame = |k: usize| {
+        let (x, y) = (k % nx, k / nx);
+        x == 0 || y == 0 || x + 1 == nx || y + 1 == ny
+    };
+    for &b in boxes {
+        for s0 in box_pixels(b, nx) {
+            if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
+                continue;
+            }
+            seen[s0] = true;
+            let mut members = vec![s0];
+            let mut i = 0;
+            while i < members.len() {
+                let k = members[i];
+                i += 1;
+                for q in neighbours4(k, nx, ny) {
+                    if !seen[q] && zero_mask[q] {
+                        seen[q] = true;
+                        members.push(q);
+                    }
+                }
+            }
+            let (mut above, mut below) = (0usize, 0usize);
+            for &k in &members {
+                for q in neighbours4(k, nx, ny) {
+                    if !zero_mask[q] && wv[q].is_finite() {
+                        if wv[q] < 180.0 {
+                            above += 1
+                        } else {
+                            below += 1
+                        }
+                    }
+                }
+            }
+            if members.len() >= 3 && above >= 3 && below * 20 <= above {
+                if members.iter().any(|&k| on_frame(k)) {
+                    out.frame_flats.push(members);
+                } else {
+                    out.interior.push(members);
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Quality-guided growth of `u` (NaN: still to unwrap) over the features' boxes: boxes

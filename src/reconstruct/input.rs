@@ -26,10 +26,13 @@ pub enum InputError {
     },
     /// A bad pixel size.
     #[error(
-        "pixel size {0:?}: expected a positive number with an optional unit um, µm or mm (a bare number means µm)"
+        "pixel size {0:?}: expected a number from 0.01 µm to 10 mm with an optional unit um, µm or mm (a bare number means µm)"
     )]
     PixelSize(String),
 }
+
+/// Pixel sizes accepted, µm: from a high-NA microscope's to a coarse scan's.
+pub const PIXEL_UM_RANGE: (f64, f64) = (0.01, 10_000.0);
 
 /// Parses `4.7um`, `4.7 µm`, `0.0047mm` or `4.7` (µm) into micrometres.
 pub fn parse_pixel_size_um(s: &str) -> Result<f64, InputError> {
@@ -46,7 +49,7 @@ pub fn parse_pixel_size_um(s: &str) -> Result<f64, InputError> {
         (t, 1.0)
     };
     match num.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
+        Ok(v) if (PIXEL_UM_RANGE.0..=PIXEL_UM_RANGE.1).contains(&(v * scale)) => Ok(v * scale),
         _ => Err(InputError::PixelSize(s.to_string())),
     }
 }

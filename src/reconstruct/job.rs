@@ -5,10 +5,14 @@
 use crate::calib::fitfile::{FitFile, FitFileError};
 use crate::grid::Grid;
 use crate::imageio::{ImageIoError, read_rgb};
-use crate::reconstruct::height::{FeatureSummary, HeightError, HeightParams, Polarity, heights};
+use crate::imageio::{PixelSizeSource, read_pixel_size};
+use crate::outdir::OutDirError;
+use crate::reconstruct::height::{
+    FeatureSummary, HeightError, HeightParams, HeightResult, Polarity, heights,
+};
 use crate::reconstruct::huemap::{HueMapParams, Invalid, angle_map};
 use crate::reconstruct::input::{InputError, read_field};
-use crate::reconstruct::output::{write_colour_map, write_field, write_ply};
+use crate::reconstruct::validity::{INVALID_WARN_SHARE, over_range};
 use crate::solver::by_name_with_progress;
 use crate::system::SystemDefinition;
 use std::path::{Path, PathBuf};
@@ -89,6 +93,8 @@ pub struct ReconstructJob {
     /// Training progress of an iterative solver (the DNN), e.g. for a progress bar;
     /// `None`: logged at info level.
     pub solver_progress: Option<ProgressHook>,
+    /// Reuse an output folder that oneshot-brdf did not write.
+    pub force: bool,
 }
 
 /// A training-progress callback: (iterations done, planned, loss).
@@ -120,13 +126,8 @@ pub enum ReconstructError {
     #[error("{0}")]
     Usage(String),
     /// Output failed.
-    #[error("cannot write {path}: {msg}")]
-    Output {
-        /// File.
-        path: String,
-        /// Cause.
-        msg: String,
-    },
+    #[error(transparent)]
+    Output(#[from] OutDirError),
 }
 
 /// Seconds per stage.
@@ -142,15 +143,30 @@ pub struct Timings {
     pub write_s: f64,
 }
 
+/// Whether a result may be taken as it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+#[non_exhaustive]
+pub enum Status {
+    /// Nothing to report.
+    Ok,
+    /// Read the warnings before using the numbers.
+    Warning,
+}
+
 /// What a reconstruction produced (also `summary.json`).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ReconstructReport {
     /// Input file.
     pub input: String,
+    /// `ok`, or `warning` when `warnings` is not empty.
+    pub status: Status,
     /// `[width, height]`, pixels.
     pub size_px: [usize; 2],
     /// Pixel size, µm.
     pub pixel_um: f64,
+    /// Where the pixel size came from.
+    pub pixel_size_source: PixelSizeSource,
     /// Solver used (none when only the inclination was asked).
     pub solver: Option<String>,
     /// Per-stage times.
@@ -163,22 +179,57 @@ pub struct ReconstructReport {
     pub max_inclination_deg: f64,
     /// Invalid pixels by reason.
     pub invalid_px: std::collections::BTreeMap<String, usize>,
+    /// Share of the frame's pixels without a valid angle.
+    pub invalid_share: f64,
+    /// Of the invalid pixels, those whose slope is beyond the calibrated range.
+    pub over_range_px: usize,
     /// Warnings.
     pub warnings: Vec<String>,
     /// Files written.
     pub files: Vec<PathBuf>,
 }
 
-fn out_err(p: &Path, e: impl std::fmt::Display) -> ReconstructError {
-    ReconstructError::Output {
-        path: p.display().to_string(),
-        msg: e.to_string(),
-    }
+/// A reconstruction in memory: the maps and the report (its `files` empty until saved).
+#[derive(Debug, Clone)]
+pub struct Reconstruction {
+    /// Inclination α, degrees (NaN invalid).
+    pub alpha_deg: Grid<f64>,
+    /// Height, µm (NaN invalid); `None` when only the inclination was asked.
+    pub height_um: Option<Grid<f64>>,
+    /// The report.
+    pub report: ReconstructReport,
+}
+
+/// A pixel size a file records is used only inside the range `--pixel-size` accepts.
+fn in_range(pixel_um: f64) -> bool {
+    let (lo, hi) = crate::reconstruct::input::PIXEL_UM_RANGE;
+    (lo..=hi).contains(&pixel_um)
+}
+
+/// θ (degrees) and what the input says about it.
+struct AngleInput {
+    theta_deg: Grid<f64>,
+    input: String,
+    flat_deg: f64,
+    pixel_source: PixelSizeSource,
+    invalid_px: std::collections::BTreeMap<String, usize>,
+    /// Over-range pixels (images only) and θ to solve them at.
+    over_range: Option<(Vec<bool>, f64)>,
+    /// Dark, clipped and unreached pixel counts (images), for a "nothing is level"
+    /// error.
+    dark_clipped: [usize; 3],
 }
 
 impl ReconstructJob {
-    /// Runs the pipeline.
+    /// Runs the pipeline and writes the outputs.
     pub fn run(&self) -> Result<ReconstructReport, ReconstructError> {
+        let mut rec = self.reconstruct()?;
+        crate::reconstruct::save::save(self, &mut rec)?;
+        Ok(rec.report)
+    }
+
+    /// Runs the pipeline in memory.
+    pub fn reconstruct(&self) -> Result<Reconstruction, ReconstructError> {
         let name = match (self.solver.as_str(), &self.source) {
             ("auto", Source::Image { .. }) => crate::solver::IMAGE_SOLVER,
             ("auto", Source::AngleField { .. }) => crate::solver::EXACT_INPUT_SOLVER,
@@ -193,124 +244,75 @@ impl ReconstructJob {
             ))
         })?;
         let mut t = Timings::default();
-        let t0 = Instant::now();
         let mut warnings = Vec::new();
-        let mut invalid_px = std::collections::BTreeMap::new();
-        let (theta_deg, input, flat) = match &self.source {
-            Source::Image { path, fit, srgb } => {
-                let fit = FitFile::load(fit)?;
-                if let Some(sys) = &self.system
-                    && sys != &fit.system
-                {
-                    return Err(ReconstructError::Usage(format!(
-                        "the calibration was measured on another system ({:?}) than --system gives ({:?}): recalibrate or pass the matching system",
-                        fit.system.name, sys.name
-                    )));
-                }
-                let pixel = self.pixel_um.unwrap_or(fit.system.pixel_um);
-                self.check_memory(path)?;
-                let img = read_rgb(path, pixel)?;
-                t.decode_s = t0.elapsed().as_secs_f64();
-                let t1 = Instant::now();
-                let cal = fit.calibration();
-                let am = angle_map(
-                    &img.pixels,
-                    &cal,
-                    &HueMapParams {
-                        srgb: *srgb,
-                        ..Default::default()
-                    },
-                );
-                for r in am.invalid.data() {
-                    if *r != Invalid::None {
-                        *invalid_px.entry(format!("{r:?}")).or_insert(0) += 1;
-                    }
-                }
-                t.angle_s = t1.elapsed().as_secs_f64();
-                (am.theta_deg, path.display().to_string(), 0.0)
-            }
+        let a = match &self.source {
+            Source::Image { path, fit, srgb } => self.image_angles(path, fit, *srgb, &mut t)?,
             Source::AngleField { path, kind, unit } => {
-                let mut g = read_field(path)?;
-                t.decode_s = t0.elapsed().as_secs_f64();
-                let t1 = Instant::now();
-                let recorded = g.pixel_um();
-                let pixel = self
-                    .pixel_um
-                    .or(recorded.is_finite().then_some(recorded))
-                    .unwrap_or_else(|| self.system.as_ref().map_or(4.7, |s| s.pixel_um));
-                let to_theta_deg = |v: f64| {
-                    let d = if *unit == AngleUnit::Rad {
-                        v.to_degrees()
-                    } else {
-                        v
-                    };
-                    if *kind == AngleKind::Alpha {
-                        2.0 * d
-                    } else {
-                        d
-                    }
-                };
-                let mut bad = 0;
-                let data: Vec<f64> = g
-                    .data()
-                    .iter()
-                    .map(|&v| {
-                        let th = to_theta_deg(v);
-                        if th.is_finite() && (0.0..180.0).contains(&th) {
-                            th
-                        } else {
-                            bad += 1;
-                            f64::NAN
-                        }
-                    })
-                    .collect();
-                if bad > 0 {
-                    invalid_px.insert("NaNOrOutOfRange".into(), bad);
-                }
-                g = Grid::from_vec(g.nx(), g.ny(), pixel, data).expect("sized");
-                t.angle_s = t1.elapsed().as_secs_f64();
-                (g, path.display().to_string(), self.flat_theta_deg)
+                self.field_angles(path, *kind, *unit, &mut t)?
             }
         };
+        let theta_deg = &a.theta_deg;
         let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
+        log::info!(
+            "{}: {nx}×{ny} px at {} µm ({:?}); decode {:.3} s, angles {:.3} s",
+            a.input,
+            theta_deg.pixel_um(),
+            a.pixel_source,
+            t.decode_s,
+            t.angle_s
+        );
+        if matches!(
+            a.pixel_source,
+            PixelSizeSource::Default | PixelSizeSource::Calibration
+        ) {
+            warnings.push(format!(
+                "{} records no pixel size: using {} µm from {}; pass --pixel-size if it was taken at another magnification (heights scale with it)",
+                a.input,
+                theta_deg.pixel_um(),
+                if a.pixel_source == PixelSizeSource::Default { "the paper's system" } else { "the calibration's system" }
+            ));
+        }
         let alpha_deg = theta_deg.map_par(|t| t / 2.0);
         let max_alpha = alpha_deg
             .data()
             .iter()
             .filter(|v| v.is_finite())
             .fold(0.0f64, |a, &b| a.max(b));
-        std::fs::create_dir_all(&self.out_dir).map_err(|e| out_err(&self.out_dir, e))?;
-        let mut files = Vec::new();
+        let n_invalid = theta_deg.data().iter().filter(|v| !v.is_finite()).count();
+        let invalid_share = n_invalid as f64 / (nx * ny) as f64;
+        let over_range_px = a
+            .over_range
+            .as_ref()
+            .map_or(0, |(m, _)| m.iter().filter(|b| **b).count());
+        if invalid_share > INVALID_WARN_SHARE {
+            warnings.push(format!(
+                "{:.1} % of the frame's pixels have no valid angle ({}){}: they are NaN in the maps, and features are filled through them; check the exposure, focus and the slope range",
+                invalid_share * 100.0,
+                a.invalid_px
+                    .iter()
+                    .map(|(k, v)| format!("{k} {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if over_range_px > 0 {
+                    format!(", {over_range_px} of them beyond the calibrated slope range")
+                } else {
+                    String::new()
+                }
+            ));
+        }
         let mut features = Vec::new();
         let mut height = None;
         if !self.inclination_only {
             let t2 = Instant::now();
-            let dents = self.dents.clone();
-            let base = self.polarity;
-            let polarity = move |_: usize, pix: &[usize]| {
-                if dents.iter().any(|d| {
-                    pix.binary_search(&(d[1] * nx + d[0])).is_ok()
-                        || pix.contains(&(d[1] * nx + d[0]))
-                }) {
-                    if base == Polarity::Dent {
-                        Polarity::Bump
-                    } else {
-                        Polarity::Dent
-                    }
-                } else {
-                    base
-                }
-            };
-            let r = heights(
-                &theta_deg,
-                &HeightParams {
-                    flat_theta_deg: flat,
-                    solver: solver.as_ref(),
-                    polarity: &polarity,
-                    margin_px: 2,
-                },
-            )?;
+            let r = self.solve_heights(&a, solver.as_ref())?;
             t.height_s = t2.elapsed().as_secs_f64();
+            log::info!(
+                "{}: {} feature(s) solved by {} in {:.3} s",
+                a.input,
+                r.features.len(),
+                solver.name(),
+                t.height_s
+            );
             if let Some(tilt) = r.background_tilt_deg {
                 warnings.push(format!("the background does not look level: most of the frame border has α ≈ {tilt:.4}° (Eq. 5 assumes a level reference plane with h = 0); level the part or crop to a flat margin"));
             }
@@ -323,93 +325,220 @@ impl ReconstructJob {
                 }
             }
             features = r.features;
-            height = Some(r.height_um);
+            let mut h = r.height_um;
+            feature_flags(&mut features, &r.label, &a, &mut h, &mut warnings);
+            height = Some(h);
         }
-        let t3 = Instant::now();
-        let w =
-            |name: &str, g: &Grid<f64>, files: &mut Vec<PathBuf>| -> Result<(), ReconstructError> {
-                let p = self.out_dir.join(name);
-                write_field(&p, g).map_err(|e| out_err(&p, e))?;
-                files.push(p);
-                Ok(())
-            };
-        w("inclination.tiff", &alpha_deg, &mut files)?;
-        let p = self.out_dir.join("inclination.png");
-        write_colour_map(&p, &alpha_deg).map_err(|e| out_err(&p, e))?;
-        files.push(p);
         let mut iso = None;
         if let Some(h) = &height {
-            use crate::metrology::{export, iso::iso_height, profile};
+            use crate::metrology::iso::iso_height;
             iso = iso_height(h, 0, 0, nx - 1, ny - 1);
             for f in &mut features {
                 let b = f.bbox_px;
                 f.iso = iso_height(h, b[0], b[1], b[2], b[3]);
             }
-            let date = crate::calib::job::record_date();
-            if self.gsf {
-                let p = self.out_dir.join("height.gsf");
-                export::write_gsf(&p, h, "oneshot-brdf height").map_err(|e| out_err(&p, e))?;
-                files.push(p);
-            }
-            if self.x3p {
-                let p = self.out_dir.join("height.x3p");
-                export::write_x3p(&p, h, &date, "oneshot-brdf height map")
-                    .map_err(|e| out_err(&p, e))?;
-                files.push(p);
-            }
-            let line = self.profile.or_else(|| {
-                features
-                    .iter()
-                    .max_by(|a, b| a.peak_height_um.total_cmp(&b.peak_height_um))
-                    .map(|f| {
-                        let y = f.peak_px[1] as f64;
-                        [0.0, y, (nx - 1) as f64, y]
-                    })
-            });
-            if let Some(l) = line {
-                let samples = profile::sample_line(h, [l[0], l[1]], [l[2], l[3]]);
-                let label = format!("({:.0},{:.0}) to ({:.0},{:.0}) px", l[0], l[1], l[2], l[3]);
-                files.extend(
-                    profile::write_profile(&self.out_dir, &samples, &label).map_err(|e| {
-                        ReconstructError::Output {
-                            path: self.out_dir.display().to_string(),
-                            msg: e,
-                        }
-                    })?,
-                );
-            }
-            w("height.tiff", h, &mut files)?;
-            let p = self.out_dir.join("height.png");
-            write_colour_map(&p, h).map_err(|e| out_err(&p, e))?;
-            files.push(p);
-            if self.mesh {
-                let p = self.out_dir.join("surface.ply");
-                write_ply(&p, h, 1_000_000).map_err(|e| out_err(&p, e))?;
-                files.push(p);
-            }
         }
-        t.write_s = t3.elapsed().as_secs_f64();
-        let summary = self.out_dir.join("summary.json");
-        files.push(summary.clone());
         let report = ReconstructReport {
-            input,
+            input: a.input.clone(),
+            status: if warnings.is_empty() {
+                Status::Ok
+            } else {
+                Status::Warning
+            },
             size_px: [nx, ny],
             pixel_um: theta_deg.pixel_um(),
+            pixel_size_source: a.pixel_source,
             solver: (!self.inclination_only).then(|| solver.name()),
             timings: t,
             features,
             iso,
             max_inclination_deg: max_alpha,
-            invalid_px,
+            invalid_px: a.invalid_px,
+            invalid_share,
+            over_range_px,
             warnings,
-            files,
+            files: Vec::new(),
         };
-        std::fs::write(
-            &summary,
-            serde_json::to_string_pretty(&report).unwrap_or_default(),
+        Ok(Reconstruction {
+            alpha_deg,
+            height_um: height,
+            report,
+        })
+    }
+
+    fn image_angles(
+        &self,
+        path: &Path,
+        fit: &Path,
+        srgb: bool,
+        t: &mut Timings,
+    ) -> Result<AngleInput, ReconstructError> {
+        let t0 = Instant::now();
+        let fit = FitFile::load(fit)?;
+        if let Some(sys) = &self.system
+            && sys != &fit.system
+        {
+            return Err(ReconstructError::Usage(format!(
+                "the calibration was measured on another system ({:?}) than --system gives ({:?}): recalibrate or pass the matching system",
+                fit.system.name, sys.name
+            )));
+        }
+        let (pixel, pixel_source) = match self.pixel_um {
+            Some(p) => (p, PixelSizeSource::Flag),
+            None => read_pixel_size(path)?
+                .filter(|(p, _)| in_range(*p))
+                .unwrap_or((fit.system.pixel_um, PixelSizeSource::Calibration)),
+        };
+        self.check_memory(path)?;
+        let img = read_rgb(path, pixel)?;
+        t.decode_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let cal = fit.calibration();
+        let am = angle_map(
+            &img.pixels,
+            &cal,
+            &HueMapParams {
+                srgb,
+                ..Default::default()
+            },
+        );
+        let mut invalid_px = std::collections::BTreeMap::new();
+        let mut dark_clipped = [0, 0, 0];
+        for r in am.invalid.data() {
+            if *r != Invalid::None {
+                *invalid_px.entry(format!("{r:?}")).or_insert(0) += 1;
+            }
+            dark_clipped[0] += usize::from(*r == Invalid::Dark);
+            dark_clipped[1] += usize::from(*r == Invalid::Clipped);
+            dark_clipped[2] += usize::from(*r == Invalid::Unreached);
+        }
+        let theta_max = fit.valid.theta_max_deg;
+        let over = over_range(&am.theta_deg, &am.invalid, theta_max);
+        t.angle_s = t1.elapsed().as_secs_f64();
+        Ok(AngleInput {
+            theta_deg: am.theta_deg,
+            input: path.display().to_string(),
+            flat_deg: 0.0,
+            pixel_source,
+            invalid_px,
+            over_range: Some((over, theta_max)),
+            dark_clipped,
+        })
+    }
+
+    fn field_angles(
+        &self,
+        path: &Path,
+        kind: AngleKind,
+        unit: AngleUnit,
+        t: &mut Timings,
+    ) -> Result<AngleInput, ReconstructError> {
+        let t0 = Instant::now();
+        let g = read_field(path)?;
+        t.decode_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let recorded = match self.pixel_um {
+            Some(_) => None,
+            None => read_pixel_size(path)
+                .ok()
+                .flatten()
+                .filter(|(p, _)| in_range(*p)),
+        };
+        let (pixel, pixel_source) = match (self.pixel_um, recorded, &self.system) {
+            (Some(p), _, _) => (p, PixelSizeSource::Flag),
+            (None, Some(r), _) => r,
+            (None, None, Some(s)) => (s.pixel_um, PixelSizeSource::System),
+            (None, None, None) => (4.7, PixelSizeSource::Default),
+        };
+        let to_theta_deg = |v: f64| {
+            let d = if unit == AngleUnit::Rad {
+                v.to_degrees()
+            } else {
+                v
+            };
+            if kind == AngleKind::Alpha { 2.0 * d } else { d }
+        };
+        let mut bad = 0;
+        // θ is the reflected ray's angle to the axis: 0 ≤ θ < 90° (a slope of 45°
+        // sends the ray sideways).
+        let data: Vec<f64> = g
+            .data()
+            .iter()
+            .map(|&v| {
+                let th = to_theta_deg(v);
+                if th.is_finite() && (0.0..90.0).contains(&th) {
+                    th
+                } else {
+                    bad += 1;
+                    f64::NAN
+                }
+            })
+            .collect();
+        let mut invalid_px = std::collections::BTreeMap::new();
+        if bad > 0 {
+            invalid_px.insert("NaNOrOutOfRange".into(), bad);
+        }
+        let theta_deg = Grid::from_vec(g.nx(), g.ny(), pixel, data).expect("sized");
+        t.angle_s = t1.elapsed().as_secs_f64();
+        Ok(AngleInput {
+            theta_deg,
+            input: path.display().to_string(),
+            flat_deg: self.flat_theta_deg,
+            pixel_source,
+            invalid_px,
+            over_range: None,
+            dark_clipped: [0, 0, 0],
+        })
+    }
+
+    /// Heights of every feature, with over-range pixels solved at the top of the range;
+    /// a frame with no level reference gets an error that says what was seen.
+    fn solve_heights(
+        &self,
+        a: &AngleInput,
+        solver: &dyn crate::solver::HeightSolver,
+    ) -> Result<HeightResult, ReconstructError> {
+        let nx = a.theta_deg.nx();
+        let dents = self.dents.clone();
+        let base = self.polarity;
+        let polarity = move |_: usize, pix: &[usize]| {
+            if dents.iter().any(|d| pix.contains(&(d[1] * nx + d[0]))) {
+                if base == Polarity::Dent {
+                    Polarity::Bump
+                } else {
+                    Polarity::Dent
+                }
+            } else {
+                base
+            }
+        };
+        let filled;
+        let theta = match &a.over_range {
+            Some((m, top)) if m.iter().any(|b| *b) => {
+                let mut g = a.theta_deg.clone();
+                for (t, o) in g.data_mut().iter_mut().zip(m) {
+                    if *o {
+                        *t = *top;
+                    }
+                }
+                filled = g;
+                &filled
+            }
+            _ => &a.theta_deg,
+        };
+        heights(
+            theta,
+            &HeightParams {
+                flat_theta_deg: a.flat_deg,
+                solver,
+                polarity: &polarity,
+                margin_px: 2,
+            },
         )
-        .map_err(|e| out_err(&summary, e))?;
-        Ok(report)
+        .map_err(|e| match e {
+            HeightError::NoBackground { .. } => ReconstructError::Usage(no_level_message(a)),
+            e => e.into(),
+        })
     }
 
     fn check_memory(&self, path: &Path) -> Result<(), ReconstructError> {
@@ -425,4 +554,112 @@ impl ReconstructJob {
         }
         Ok(())
     }
+}
+
+impl ReconstructError {
+    /// The process exit code: 2 for bad input or usage (the user must change
+    /// something), 1 for a failure while running (writing the outputs, the solver).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ReconstructError::Output(OutDirError::Foreign { .. }) => 2,
+            ReconstructError::Output(_) | ReconstructError::Height(HeightError::Solver(_)) => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// Per feature: the invalid and over-range pixels it holds, a frame border it touches,
+/// and the warnings those call for; over-range pixels become NaN in the height map (they
+/// were solved at the top of the range, so their heights are only bounds).
+fn feature_flags(
+    features: &mut [FeatureSummary],
+    label: &[u32],
+    a: &AngleInput,
+    h: &mut Grid<f64>,
+    warnings: &mut Vec<String>,
+) {
+    let theta = a.theta_deg.data();
+    let over = a.over_range.as_ref().map(|(m, _)| m);
+    let mut counts = vec![(0usize, 0usize, 0usize); features.len()];
+    for (k, &l) in label.iter().enumerate() {
+        if l == 0 {
+            continue;
+        }
+        let c = &mut counts[l as usize - 1];
+        c.0 += 1;
+        if !theta[k].is_finite() {
+            c.1 += 1;
+            if over.is_some_and(|m| m[k]) {
+                c.2 += 1;
+                h.data_mut()[k] = f64::NAN;
+            }
+        }
+    }
+    for (f, &(area, invalid, over_n)) in features.iter_mut().zip(&counts) {
+        f.invalid_px = invalid;
+        f.over_range_px = over_n;
+        f.peak_is_lower_bound = over_n > 0;
+        if f.touches_frame {
+            warnings.push(format!(
+                "feature {} (box {:?} px) touches the frame border: its heights are relative to the level reference seen in the frame, and the part beyond the frame is unknown",
+                f.label, f.bbox_px
+            ));
+        }
+        if over_n > 0 {
+            warnings.push(format!(
+                "feature {}: {over_n} of its {area} pixels ({:.1} %) slope beyond the calibrated range (θ > {:.2}°: rays blocked by the filter's edge); its peak {:.3} µm and volume are lower bounds",
+                f.label,
+                100.0 * over_n as f64 / area.max(1) as f64,
+                a.over_range.as_ref().map_or(0.0, |o| o.1),
+                f.peak_height_um
+            ));
+        } else if invalid * 20 > area {
+            warnings.push(format!(
+                "feature {}: {invalid} of its {area} pixels have no valid angle and were filled from their neighbours before solving",
+                f.label
+            ));
+        }
+    }
+}
+
+/// Why no level reference was found, from what the frame shows.
+fn no_level_message(a: &AngleInput) -> String {
+    let g = &a.theta_deg;
+    let (nx, ny) = (g.nx(), g.ny());
+    let n = (nx * ny) as f64;
+    let mut border: Vec<f64> = (0..nx)
+        .flat_map(|x| [*g.get(x, 0), *g.get(x, ny - 1)])
+        .chain((0..ny).flat_map(|y| [*g.get(0, y), *g.get(nx - 1, y)]))
+        .filter(|t| t.is_finite())
+        .collect();
+    border.sort_by(f64::total_cmp);
+    let [dark, clipped, unreached] = a.dark_clipped;
+    let seen = if border.is_empty() && unreached > 0 {
+        format!(
+            "the hue is readable on {:.0} % of the frame, but no pixel reads the level background's hue (the dead zone)",
+            100.0 * unreached as f64 / n
+        )
+    } else if border.is_empty() {
+        "no pixel of the frame border has a readable angle".to_string()
+    } else {
+        format!(
+            "the frame border reads θ ≈ {:.3}° (median of {} readable pixels) where a level background reads θ ≤ {:.4}°",
+            border[border.len() / 2],
+            border.len(),
+            a.flat_deg
+        )
+    };
+    let exposure = if dark + clipped > 0 {
+        format!(
+            "; {:.0} % of the pixels are dark and {:.0} % saturated: check the exposure, the light and the lens cap",
+            100.0 * dark as f64 / n,
+            100.0 * clipped as f64 / n
+        )
+    } else {
+        String::new()
+    };
+    format!(
+        "{}: no level reference (h = 0) found: {seen}{exposure}; check that the part is level (a tilted plate reads one θ everywhere) and that the frame shows some flat background",
+        a.input
+    )
 }

@@ -3,9 +3,13 @@
 //!
 //! * [`input`] – angle fields (TIFF, CSV, `.npy`) and pixel sizes with units.
 //! * [`huemap`] – image → θ through the calibration, with spatial hue unwrapping.
+//! * [`validity`] – over-range and invalid pixels, and what they mean for heights.
 //! * [`height`] – θ → height, per feature, on the flat reference.
-//! * [`output`] – float TIFFs, colour maps with a scale bar, PLY mesh, `summary.json`.
-//! * [`job`] – the whole pipeline with per-stage timings.
+//! * [`job`] – the whole pipeline in memory ([`job::Reconstruction`]), with per-stage
+//!   timings and the warnings a result needs.
+//! * [`output`] – float TIFFs, colour maps with a scale bar, PLY mesh.
+//! * [`save`] – a reconstruction into its output folder, each file whole.
+//! * [`batch`] – many images into one folder each and `summary.csv`.
 
 pub mod batch;
 pub mod height;
@@ -14,6 +18,8 @@ pub mod input;
 pub mod job;
 pub mod output;
 pub mod regions;
+pub mod save;
+pub mod validity;
 
 /// Logs (debug level) the time since `t` for one stage of the pipeline and restarts
 /// `t`; `RUST_LOG=debug` shows them.

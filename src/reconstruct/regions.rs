@@ -222,13 +222,17 @@ pub fn box_mask(boxes: &[[usize; 4]], nx: usize, ny: usize) -> Vec<bool> {
 }
 
 /// Inside the boxes, the `mask` pixels connected through `mask` pixels to a `mask`
-/// pixel outside every box or to the frame border.
+/// pixel outside every box or, with `frame_seeds`, to the frame border. (A θ field's
+/// flat pixels on the border are level reference; a hue image's dead-zone pixels on
+/// the border may be a wrap crossing of a feature cut by the frame instead, which the
+/// hue map tells apart itself.)
 pub fn flood_from_outside(
     mask: &[bool],
     in_box: &[bool],
     boxes: &[[usize; 4]],
     nx: usize,
     ny: usize,
+    frame_seeds: bool,
 ) -> Vec<bool> {
     let mut reached = vec![false; nx * ny];
     let mut stack = Vec::new();
@@ -242,7 +246,7 @@ pub fn flood_from_outside(
                 continue;
             }
             let on_frame = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
-            if on_frame || neighbours4(k, nx, ny).any(|q| !in_box[q] && mask[q]) {
+            if (frame_seeds && on_frame) || neighbours4(k, nx, ny).any(|q| !in_box[q] && mask[q]) {
                 reached[k] = true;
                 stack.push(k);
             }
@@ -328,7 +332,7 @@ mod tests {
         assert_eq!(c[0].bbox, [2, 2, 4, 4]);
         let boxes = vec![grown(c[0].bbox, nx, ny)];
         let in_box = box_mask(&boxes, nx, ny);
-        let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny);
+        let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny, true);
         assert!(!reached[3 * nx + 3], "the centre is enclosed");
         assert!(
             reached[nx + 1] && reached[5 * nx + 5],

@@ -1,0 +1,238 @@
+//! Results that used to be wrong with exit code 0 and no warning (issue: never silently
+//! wrong). Each case runs the real binaries on scenes rendered by `simulate`, and checks
+//! the image path against the angle-field path on the simulator's exact θ, and the
+//! flags: `touches_frame`, `peak_is_lower_bound`, `status`, `pixel_size_source`.
+
+mod common;
+
+use common::{reconstruct, reconstruct_image, root, simulate};
+use oneshot_brdf::imageio::read_f32_tiff;
+use serde_json::Value;
+use std::path::Path;
+
+fn scene(dir: &Path, name: &str, json: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, json).unwrap();
+    p.display().to_string()
+}
+
+fn summary(out: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Max |a − b| over pixels finite in both, relative to b's peak.
+fn diff(a: &Path, b: &Path) -> f64 {
+    let (a, b) = (read_f32_tiff(a).unwrap(), read_f32_tiff(b).unwrap());
+    let peak = b.data().iter().fold(0.0f64, |m, v| m.max(v.abs() as f64));
+    let mut max: f64 = 0.0;
+    for (x, y) in a.data().iter().zip(b.data()) {
+        if x.is_finite() && y.is_finite() {
+            max = max.max((*x as f64 - *y as f64).abs());
+        }
+    }
+    max / peak
+}
+
+fn ok(o: &std::process::Output) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{e}");
+    e
+}
+
+/// A feature cut by the frame: a weld bead across the whole frame, and the convex
+/// sample's feature cropped to 400×320 (it fills the frame but for its corners). The
+/// image path used to unwrap the hue from the wrap lines that reach the border (0.57 µm
+/// for 6 µm, 0.1 µm for 37 µm); now it agrees with the angle-field path within 1 % of
+/// the peak and flags the feature.
+#[test]
+fn features_cut_by_the_frame_are_right_and_flagged() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenes = [
+        (
+            "bead",
+            r#"{"width_px": 600, "height_px": 400, "seed": 3, "features": [{"type": "bead", "height_um": 6.0, "sigma_um": 100.0, "length_um": 6000.0, "angle_deg": 0.0, "center_um": [0.0, 0.0]}]}"#,
+            6.0,
+        ),
+        (
+            "crop",
+            r#"{"width_px": 400, "height_px": 320, "seed": 7, "features": [{"type": "trig", "alpha0_deg": 2.9, "r0_mm": 2.3}]}"#,
+            37.0,
+        ),
+    ];
+    for (name, json, peak) in scenes {
+        let sim = dir.path().join(format!("sim-{name}"));
+        simulate(&scene(dir.path(), &format!("{name}.json"), json), &sim, &[]);
+        let img_out = dir.path().join(format!("img-{name}"));
+        let e = ok(&reconstruct_image(&sim.join("image.png"), &img_out, &[]));
+        let field_out = dir.path().join(format!("field-{name}"));
+        let theta = sim.join("theta_deg.tiff");
+        ok(&reconstruct(&[
+            "--angle-field",
+            theta.to_str().unwrap(),
+            "--solver",
+            "fmm2",
+            "-o",
+            field_out.to_str().unwrap(),
+        ]));
+        let d = diff(&img_out.join("height.tiff"), &field_out.join("height.tiff"));
+        assert!(
+            d < 0.01,
+            "{name}: image vs angle field {:.3} % of the peak",
+            d * 100.0
+        );
+        let s = summary(&img_out);
+        let f = s["features"].as_array().unwrap();
+        assert_eq!(f.len(), 1, "{name}: {f:?}");
+        assert_eq!(f[0]["touches_frame"], true);
+        let h = f[0]["peak_height_um"].as_f64().unwrap();
+        assert!((h - peak).abs() < 0.02 * peak, "{name}: peak {h}");
+        assert_eq!(s["status"], "warning");
+        assert!(
+            e.contains("feature 1") && e.contains("touches the frame border"),
+            "{e}"
+        );
+    }
+}
+
+/// The paper's 10° surface as an image: most slopes lie beyond the filter. The result
+/// used to be 1.3 µm for 111 µm with no warning; now the feature is flagged, its peak
+/// reported as a lower bound (and is one), and the field warns about invalid pixels.
+#[test]
+fn slopes_beyond_the_range_give_a_flagged_lower_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let sc = root().join("calib-data/scenes/paper-trig-10deg.json");
+    simulate(sc.to_str().unwrap(), &sim, &[]);
+    let out = dir.path().join("out");
+    let e = ok(&reconstruct_image(&sim.join("image.png"), &out, &[]));
+    let s = summary(&out);
+    assert_eq!(s["status"], "warning");
+    assert!(s["over_range_px"].as_u64().unwrap() > 10_000);
+    assert!(s["invalid_share"].as_f64().unwrap() > 0.3);
+    let f = &s["features"][0];
+    assert_eq!(f["peak_is_lower_bound"], true);
+    let truth: Value =
+        serde_json::from_slice(&std::fs::read(sim.join("truth.json")).unwrap()).unwrap();
+    let true_peak = truth["report"]["max_abs_height_um"].as_f64().unwrap();
+    let peak = f["peak_height_um"].as_f64().unwrap();
+    assert!(
+        peak <= true_peak && peak > 0.2 * true_peak,
+        "{peak} vs {true_peak}"
+    );
+    assert!(
+        e.contains("lower bounds") && e.contains("no valid angle"),
+        "{e}"
+    );
+}
+
+/// The pixel size travels with the image: simulate records it (PNG pHYs, TIFF
+/// resolution), reconstruct reads it and says where it came from; an image without one
+/// gets the calibration's with a warning. Clean input carries no flag.
+#[test]
+fn the_pixel_size_comes_from_the_file_and_clean_input_is_not_flagged() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = r#"{"width_px": 300, "height_px": 260, "pixel_um": 9.41, "seed": 2, "features": [{"type": "gaussian", "height_um": 8.0, "sigma_um": 300.0, "center_um": [0.0, 0.0]}]}"#;
+    let sc = scene(dir.path(), "s.json", json);
+    for (fmt, file, source) in [
+        ("png16", "image.png", "png-phys"),
+        ("tiff16", "image.tiff", "tiff-resolution"),
+    ] {
+        let sim = dir.path().join(format!("sim-{fmt}"));
+        simulate(&sc, &sim, &["--format", fmt]);
+        let out = dir.path().join(format!("out-{fmt}"));
+        let e = ok(&reconstruct_image(&sim.join(file), &out, &[]));
+        let s = summary(&out);
+        assert_eq!(s["pixel_size_source"], source, "{fmt}");
+        assert!(
+            (s["pixel_um"].as_f64().unwrap() - 9.41).abs() < 1e-4,
+            "{fmt}"
+        );
+        // Within 5 %: the dead zone (slopes under 0.065° read flat) trims the tails;
+        // the calibration's 4.7 µm would give half the height.
+        let peak = s["features"][0]["peak_height_um"].as_f64().unwrap();
+        assert!((peak - 8.0).abs() < 0.4, "{fmt}: {peak}");
+        assert_eq!(s["status"], "ok", "{fmt}: {e}");
+        assert!(e.is_empty(), "{fmt}: {e}");
+        assert_eq!(s["features"][0]["touches_frame"], false);
+        assert_eq!(s["features"][0]["peak_is_lower_bound"], false);
+    }
+    // The same pixels in a PNG that records no size (written by the image crate).
+    let plain = dir.path().join("plain.png");
+    image::open(dir.path().join("sim-png16/image.png"))
+        .unwrap()
+        .save(&plain)
+        .unwrap();
+    let out = dir.path().join("out-plain");
+    let e = ok(&reconstruct_image(&plain, &out, &[]));
+    let s = summary(&out);
+    assert_eq!(s["pixel_size_source"], "calibration");
+    assert_eq!(s["status"], "warning");
+    assert!(e.contains("records no pixel size"), "{e}");
+    // --pixel-size wins.
+    let out = dir.path().join("out-flag");
+    ok(&reconstruct_image(
+        &plain,
+        &out,
+        &["--pixel-size", "9.41um"],
+    ));
+    assert_eq!(summary(&out)["pixel_size_source"], "flag");
+}
+
+/// A bump standing on a mesa's enclosed flat top used to exit 2 ("no flat reference
+/// cell"); it now stands on the plateau, at the plateau's height.
+#[test]
+fn a_bump_on_a_plateau_is_solved_from_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (n, px) = (120usize, 5.0);
+    let mut text = String::new();
+    for j in 0..n {
+        let row: Vec<String> = (0..n)
+            .map(|i| {
+                let r = ((i as f64 - 59.5).powi(2) + (j as f64 - 59.5).powi(2)).sqrt();
+                if (30.0..45.0).contains(&r) || r < 12.0 {
+                    "1.0"
+                } else {
+                    "0"
+                }
+                .to_string()
+            })
+            .collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    let f = dir.path().join("mesa.csv");
+    std::fs::write(&f, text).unwrap();
+    let out = dir.path().join("out");
+    ok(&reconstruct(&[
+        "--angle-field",
+        f.to_str().unwrap(),
+        "--pixel-size",
+        "5um",
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+    let t = (0.5f64.to_radians()).tan();
+    let (top, apex) = (15.0 * px * t, (15.0 + 12.0) * px * t);
+    let got = *h.get(60, 60) as f64;
+    assert!((got - apex).abs() < 0.05 * apex, "apex {got} vs {apex}");
+    let plateau = *h.get(60, 60 - 20) as f64;
+    assert!(
+        (plateau - top).abs() < 0.05 * top,
+        "plateau {plateau} vs {top}"
+    );
+}
+
+/// A frame with nothing level says what it saw.
+#[test]
+fn a_tilted_plate_says_what_it_saw() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let sc = root().join("calib-data/scenes/tilted-plate.json");
+    simulate(sc.to_str().unwrap(), &sim, &[]);
+    let out = dir.path().join("out");
+    let o = reconstruct_image(&sim.join("image.png"), &out, &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("dead zone") && e.contains("level"), "{e}");
+}
