@@ -11,7 +11,7 @@
 
 use crate::grid::Grid;
 use crate::reconstruct::regions::{
-    box_mask, box_pixels, clusters8_par, flood_from_outside, grown, neighbours4,
+    box_mask, box_pixels, clusters8_par, flood_from_outside, grown, neighbours4, on_frame, patch4,
 };
 use crate::solver::{Cell, HeightSolver, Problem, SolveReport, SolverError};
 use rayon::prelude::*;
@@ -127,7 +127,7 @@ fn segment(theta: &Grid<f64>, flat: f64) -> (Vec<bool>, Vec<u32>, Vec<Vec<usize>
     // connected through flat pixels to the flat ground outside every box (or to the
     // frame border) are background.
     let in_box = box_mask(&boxes, nx, ny);
-    let mut reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny, false);
+    let mut reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny);
     frame_flats(&bg, &mut reached, &in_box, &boxes, nx, ny);
     // Each enclosed flat patch (4-connected) joins the cluster that encloses it: one
     // that touches it and whose box holds all of it (the boundary of a 4-connected
@@ -192,30 +192,14 @@ fn frame_flats(
     nx: usize,
     ny: usize,
 ) {
-    let on_frame = |k: usize| {
-        let (x, y) = (k % nx, k / nx);
-        x == 0 || y == 0 || x + 1 == nx || y + 1 == ny
-    };
     let other = bg.iter().zip(in_box).any(|(b, i)| *b && !*i) || reached.iter().any(|r| *r);
     let mut seen = vec![false; nx * ny];
     for &b in boxes {
         for k0 in box_pixels(b, nx) {
-            if !bg[k0] || reached[k0] || seen[k0] || !on_frame(k0) {
+            if !bg[k0] || reached[k0] || seen[k0] || !on_frame(k0, nx, ny) {
                 continue;
             }
-            seen[k0] = true;
-            let mut patch = vec![k0];
-            let mut head = 0;
-            while head < patch.len() {
-                let k = patch[head];
-                head += 1;
-                for q in neighbours4(k, nx, ny) {
-                    if bg[q] && !reached[q] && !seen[q] {
-                        seen[q] = true;
-                        patch.push(q);
-                    }
-                }
-            }
+            let patch = patch4(k0, nx, ny, &mut seen, |q| bg[q] && !reached[q]);
             if !other || depth_px(&patch, bg, nx, ny) >= THICK_PX {
                 patch.iter().for_each(|&k| reached[k] = true);
             }

@@ -16,7 +16,7 @@ use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
 use crate::reconstruct::lap;
 use crate::reconstruct::regions::{
-    box_mask, box_pixels, components8, flood_from_outside, grown, neighbours4,
+    box_mask, box_pixels, components8, flood_from_outside, grown, neighbours4, on_frame, patch4,
 };
 use rayon::prelude::*;
 
@@ -243,11 +243,11 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     lap(&mut t, "clusters");
     let in_box = box_mask(&boxes, nx, ny);
     // Inside the boxes, background is what connects through dead-zone pixels to the
-    // background outside every box. Dead-zone pixels on the frame border are not background by themselves: where a
-    // feature is cut by the frame, the lines where u crosses a multiple of 360° reach
-    // the border too. So the flood starts only from the dead zone outside every box,
-    // and each remaining dead-zone patch is classified below by its hue.
-    let reached = flood_from_outside(&zero_mask, &in_box, &boxes, nx, ny, false);
+    // background outside every box. Dead-zone pixels on the frame border are not
+    // background by themselves: where a feature is cut by the frame, the lines where u
+    // crosses a multiple of 360° reach the border too; each remaining dead-zone patch
+    // is classified below by its hue.
+    let reached = flood_from_outside(&zero_mask, &in_box, &boxes, nx, ny);
     lap(&mut t, "background flood");
     let mut u: Vec<f32> = vec![0.0; n];
     for &b in &boxes {
@@ -396,28 +396,12 @@ fn dead_zone_patches(
         frame_flats: Vec::new(),
         interior: Vec::new(),
     };
-    let on_frame = |k: usize| {
-        let (x, y) = (k % nx, k / nx);
-        x == 0 || y == 0 || x + 1 == nx || y + 1 == ny
-    };
     for &b in boxes {
         for s0 in box_pixels(b, nx) {
             if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
                 continue;
             }
-            seen[s0] = true;
-            let mut members = vec![s0];
-            let mut i = 0;
-            while i < members.len() {
-                let k = members[i];
-                i += 1;
-                for q in neighbours4(k, nx, ny) {
-                    if !seen[q] && zero_mask[q] {
-                        seen[q] = true;
-                        members.push(q);
-                    }
-                }
-            }
+            let members = patch4(s0, nx, ny, &mut seen, |q| zero_mask[q]);
             let (mut above, mut below) = (0usize, 0usize);
             for &k in &members {
                 for q in neighbours4(k, nx, ny) {
@@ -431,7 +415,7 @@ fn dead_zone_patches(
                 }
             }
             if members.len() >= 3 && above >= 3 && below * 20 <= above {
-                if members.iter().any(|&k| on_frame(k)) {
+                if members.iter().any(|&k| on_frame(k, nx, ny)) {
                     out.frame_flats.push(members);
                 } else {
                     out.interior.push(members);

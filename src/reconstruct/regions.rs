@@ -8,6 +8,7 @@
 //! * [`flood_from_outside`] – inside the union of boxes, the mask pixels connected
 //!   through mask pixels to the mask outside every box (or to the frame border): the
 //!   part of the background that reaches into the boxes.
+//! * [`patch4`] – one 4-connected patch by breadth-first search; [`on_frame`].
 
 /// The in-frame 4-neighbours of pixel `k`.
 #[inline]
@@ -221,18 +222,48 @@ pub fn box_mask(boxes: &[[usize; 4]], nx: usize, ny: usize) -> Vec<bool> {
     m
 }
 
+/// Whether pixel `k` lies on the frame border.
+#[inline]
+pub fn on_frame(k: usize, nx: usize, ny: usize) -> bool {
+    let (x, y) = (k % nx, k / nx);
+    x == 0 || y == 0 || x + 1 == nx || y + 1 == ny
+}
+
+/// The 4-connected patch of pixels with `member` that holds `start`, breadth-first;
+/// marks them in `seen` (a pixel already seen is not taken again).
+pub fn patch4(
+    start: usize,
+    nx: usize,
+    ny: usize,
+    seen: &mut [bool],
+    member: impl Fn(usize) -> bool,
+) -> Vec<usize> {
+    seen[start] = true;
+    let mut patch = vec![start];
+    let mut head = 0;
+    while head < patch.len() {
+        let k = patch[head];
+        head += 1;
+        for q in neighbours4(k, nx, ny) {
+            if !seen[q] && member(q) {
+                seen[q] = true;
+                patch.push(q);
+            }
+        }
+    }
+    patch
+}
+
 /// Inside the boxes, the `mask` pixels connected through `mask` pixels to a `mask`
-/// pixel outside every box or, with `frame_seeds`, to the frame border. (A θ field's
-/// flat pixels on the border are level reference; a hue image's dead-zone pixels on
-/// the border may be a wrap crossing of a feature cut by the frame instead, which the
-/// hue map tells apart itself.)
+/// pixel outside every box. Mask pixels on the frame border do not count by
+/// themselves: a flat crest or a hue wrap line of a feature cut by the frame reaches
+/// the border too; the callers classify such patches themselves.
 pub fn flood_from_outside(
     mask: &[bool],
     in_box: &[bool],
     boxes: &[[usize; 4]],
     nx: usize,
     ny: usize,
-    frame_seeds: bool,
 ) -> Vec<bool> {
     let mut reached = vec![false; nx * ny];
     let mut stack = Vec::new();
@@ -245,8 +276,7 @@ pub fn flood_from_outside(
             if !mask[k] || reached[k] {
                 continue;
             }
-            let on_frame = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
-            if (frame_seeds && on_frame) || neighbours4(k, nx, ny).any(|q| !in_box[q] && mask[q]) {
+            if neighbours4(k, nx, ny).any(|q| !in_box[q] && mask[q]) {
                 reached[k] = true;
                 stack.push(k);
             }
@@ -332,7 +362,7 @@ mod tests {
         assert_eq!(c[0].bbox, [2, 2, 4, 4]);
         let boxes = vec![grown(c[0].bbox, nx, ny)];
         let in_box = box_mask(&boxes, nx, ny);
-        let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny, true);
+        let reached = flood_from_outside(&bg, &in_box, &boxes, nx, ny);
         assert!(!reached[3 * nx + 3], "the centre is enclosed");
         assert!(
             reached[nx + 1] && reached[5 * nx + 5],

@@ -14,7 +14,7 @@
 
 use crate::grid::Grid;
 use crate::reconstruct::huemap::Invalid;
-use crate::reconstruct::regions::neighbours4;
+use crate::reconstruct::regions::{neighbours4, patch4};
 
 /// A dark region is over-range when the median θ of the readable pixels around it is
 /// at least this share of the calibrated θ_max.
@@ -34,24 +34,13 @@ pub fn over_range(theta_deg: &Grid<f64>, invalid: &Grid<Invalid>, theta_max_deg:
         if seen[s0] || reason[s0] != Invalid::Dark {
             continue;
         }
-        seen[s0] = true;
-        let mut region = vec![s0];
+        let region = patch4(s0, nx, ny, &mut seen, |q| reason[q] == Invalid::Dark);
         let mut around = Vec::new();
-        let mut i = 0;
-        while i < region.len() {
-            let k = region[i];
-            i += 1;
-            for q in neighbours4(k, nx, ny) {
-                if reason[q] == Invalid::Dark {
-                    if !seen[q] {
-                        seen[q] = true;
-                        region.push(q);
-                    }
-                } else if theta[q].is_finite() {
-                    around.push(theta[q]);
-                } else if reason[q] == Invalid::OutOfRange {
-                    around.push(f64::INFINITY);
-                }
+        for q in region.iter().flat_map(|&k| neighbours4(k, nx, ny)) {
+            if theta[q].is_finite() {
+                around.push(theta[q]);
+            } else if reason[q] == Invalid::OutOfRange {
+                around.push(f64::INFINITY);
             }
         }
         if around.is_empty() {
