@@ -275,15 +275,22 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
     let mut summaries: Vec<Option<FeatureSummary>> = vec![None; comps.len()];
     // Features with a reference of their own first (in parallel); then, level by level,
     // the features standing on a plateau enclosed by a solved one, from that plateau.
+    // Any left standing on nothing solved (cannot happen with a level border) are
+    // solved last without a plateau, which reports why they have no reference.
     loop {
-        let ready: Vec<usize> = (0..comps.len())
+        let pending = (0..comps.len()).filter(|&i| summaries[i].is_none());
+        let mut ready: Vec<usize> = pending
+            .clone()
             .filter(|&i| {
-                summaries[i].is_none()
-                    && plateaus[i]
-                        .as_ref()
-                        .is_none_or(|(owner, _)| summaries[*owner].is_some())
+                plateaus[i]
+                    .as_ref()
+                    .is_none_or(|(owner, _)| summaries[*owner].is_some())
             })
             .collect();
+        let orphans = ready.is_empty();
+        if orphans {
+            ready = pending.collect();
+        }
         if ready.is_empty() {
             break;
         }
@@ -291,10 +298,13 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
         let results: Vec<Result<FeatureOut, HeightError>> = ready
             .par_iter()
             .map(|&i| {
-                let base = plateaus[i].as_ref().map(|(owner, rim)| {
-                    let mean = rim.iter().map(|&k| h.data()[k]).sum::<f64>() / rim.len() as f64;
-                    (*owner as u32 + 1, mean)
-                });
+                let base = plateaus[i]
+                    .as_ref()
+                    .filter(|_| !orphans)
+                    .map(|(owner, rim)| {
+                        let mean = rim.iter().map(|&k| h.data()[k]).sum::<f64>() / rim.len() as f64;
+                        (*owner as u32 + 1, mean)
+                    });
                 solve_feature(theta_deg, &bg, &label, i + 1, &comps[i], base, p)
             })
             .collect();
@@ -307,20 +317,7 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
         }
     }
     crate::reconstruct::lap(&mut t, "feature solves");
-    // What is left stands on nothing solved (cannot happen with a level border).
-    let mut features = Vec::with_capacity(comps.len());
-    for (i, s) in summaries.into_iter().enumerate() {
-        match s {
-            Some(s) => features.push(s),
-            None => {
-                let (vals, s) = solve_feature(theta_deg, &bg, &label, i + 1, &comps[i], None, p)?;
-                for (k, v) in vals {
-                    height.data_mut()[k] = v;
-                }
-                features.push(s);
-            }
-        }
-    }
+    let features: Vec<FeatureSummary> = summaries.into_iter().flatten().collect();
     Ok(HeightResult {
         height_um: height,
         features,
