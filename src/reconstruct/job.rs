@@ -215,9 +215,6 @@ struct AngleInput {
     invalid_px: std::collections::BTreeMap<String, usize>,
     /// Over-range pixels (images only) and θ to solve them at.
     over_range: Option<(Vec<bool>, f64)>,
-    /// Dark, clipped and unreached pixel counts (images), for a "nothing is level"
-    /// error.
-    dark_clipped: [usize; 3],
 }
 
 impl ReconstructJob {
@@ -278,7 +275,8 @@ impl ReconstructJob {
             .iter()
             .filter(|v| v.is_finite())
             .fold(0.0f64, |a, &b| a.max(b));
-        let n_invalid = theta_deg.data().iter().filter(|v| !v.is_finite()).count();
+        // Every pixel without a finite θ has exactly one reason.
+        let n_invalid: usize = a.invalid_px.values().sum();
         let invalid_share = n_invalid as f64 / (nx * ny) as f64;
         let over_range_px = a
             .over_range
@@ -403,17 +401,17 @@ impl ReconstructJob {
             },
         );
         let mut invalid_px = std::collections::BTreeMap::new();
-        let mut dark_clipped = [0, 0, 0];
         for r in am.invalid.data() {
             if *r != Invalid::None {
                 *invalid_px.entry(format!("{r:?}")).or_insert(0) += 1;
             }
-            dark_clipped[0] += usize::from(*r == Invalid::Dark);
-            dark_clipped[1] += usize::from(*r == Invalid::Clipped);
-            dark_clipped[2] += usize::from(*r == Invalid::Unreached);
         }
         let theta_max = fit.valid.theta_max_deg;
-        let over = over_range(&am.theta_deg, &am.invalid, theta_max);
+        // Over-range pixels are OutOfRange or dark: a frame with neither has none.
+        let over = ["Dark", "OutOfRange"]
+            .iter()
+            .any(|k| invalid_px.contains_key(*k))
+            .then(|| (over_range(&am.theta_deg, &am.invalid, theta_max), theta_max));
         t.angle_s = t1.elapsed().as_secs_f64();
         Ok(AngleInput {
             theta_deg: am.theta_deg,
@@ -421,8 +419,7 @@ impl ReconstructJob {
             flat_deg: 0.0,
             pixel_source,
             invalid_px,
-            over_range: Some((over, theta_max)),
-            dark_clipped,
+            over_range: over,
         })
     }
 
@@ -487,7 +484,6 @@ impl ReconstructJob {
             pixel_source,
             invalid_px,
             over_range: None,
-            dark_clipped: [0, 0, 0],
         })
     }
 
@@ -512,7 +508,6 @@ impl ReconstructJob {
                 base
             }
         };
-        let filled;
         let theta = match &a.over_range {
             Some((m, top)) if m.iter().any(|b| *b) => {
                 let mut g = a.theta_deg.clone();
@@ -521,13 +516,12 @@ impl ReconstructJob {
                         *t = *top;
                     }
                 }
-                filled = g;
-                &filled
+                std::borrow::Cow::Owned(g)
             }
-            _ => &a.theta_deg,
+            _ => std::borrow::Cow::Borrowed(&a.theta_deg),
         };
         heights(
-            theta,
+            &theta,
             &HeightParams {
                 flat_theta_deg: a.flat_deg,
                 solver,
@@ -633,7 +627,8 @@ fn no_level_message(a: &AngleInput) -> String {
         .filter(|t| t.is_finite())
         .collect();
     border.sort_by(f64::total_cmp);
-    let [dark, clipped, unreached] = a.dark_clipped;
+    let count = |k: &str| a.invalid_px.get(k).copied().unwrap_or(0);
+    let (dark, clipped, unreached) = (count("Dark"), count("Clipped"), count("Unreached"));
     let seen = if border.is_empty() && unreached > 0 {
         format!(
             "the hue is readable on {:.0} % of the frame, but no pixel reads the level background's hue (the dead zone)",
