@@ -197,17 +197,6 @@ impl OutDir {
         self.write_manifest()
     }
 
-    /// Writes the manifest of what this run wrote so far, plus what the last run
-    /// wrote (nothing is forgotten if the run stops here).
-    pub fn checkpoint(&self) -> Result<(), OutDirError> {
-        let m = Manifest {
-            tool: self.tool.clone(),
-            files: self.previous.union(&self.written).cloned().collect(),
-        };
-        let text = serde_json::to_string_pretty(&m).unwrap_or_default();
-        commit_bytes(&self.dir.join(MANIFEST), text.as_bytes())
-    }
-
     fn write_manifest(&self) -> Result<(), OutDirError> {
         let m = Manifest {
             tool: self.tool.clone(),

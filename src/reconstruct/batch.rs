@@ -174,20 +174,9 @@ fn rows(r: &ImageResult) -> Vec<Vec<String>> {
         .map(|f| {
             let mut row = base.clone();
             row[2] = f.get("label").map_or(String::new(), |l| l.to_string());
-            let keys = [
-                "peak_height_um",
-                "peak_is_lower_bound",
-                "touches_frame",
-                "volume_um3",
-                "footprint_mm2",
-                "max_inclination_deg",
-                "edge_contact_angle_deg",
-                "polarity",
-                "invalid_px",
-                "over_range_px",
-            ];
-            for (i, k) in keys.iter().enumerate() {
-                row[3 + i] = num(f, k);
+            // Columns 3..13 are named as the feature's keys in summary.json.
+            for (i, k) in CSV_HEADER.iter().enumerate().take(13).skip(3) {
+                row[i] = num(f, k);
             }
             let iso = f.get("iso").cloned().unwrap_or(Value::Null);
             for (i, k) in ["Sa", "Sq", "Sz"].iter().enumerate() {

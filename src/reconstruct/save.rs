@@ -22,7 +22,7 @@ pub fn save(job: &ReconstructJob, rec: &mut Reconstruction) -> Result<(), Recons
     files.push(out.commit("inclination.tiff", |p| write_field(p, &rec.alpha_deg))?);
     files.push(out.commit("inclination.png", |p| write_colour_map(p, &rec.alpha_deg))?);
     if let Some(h) = &rec.height_um {
-        let (nx, _) = (h.nx(), h.ny());
+        let nx = h.nx();
         if job.gsf {
             let r = out.commit("height.gsf", |p| {
                 export::write_gsf(p, h, "oneshot-brdf height")
