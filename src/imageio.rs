@@ -396,26 +396,21 @@ mod tests {
         let p = dir.path().join("plain.png");
         image::RgbImage::new(3, 2).save(&p).unwrap();
         assert_eq!(read_pixel_size(&p).unwrap(), None);
-        let p = dir.path().join("dpi.tiff");
-        let mut enc = TiffEncoder::new(File::create(&p).unwrap()).unwrap();
-        let mut im = enc.new_image::<colortype::RGB8>(2, 2).unwrap();
-        im.resolution(
-            tiff::tags::ResolutionUnit::Inch,
-            tiff::encoder::Rational { n: 300, d: 1 },
-        );
-        im.write_data(&[0u8; 12]).unwrap();
-        assert_eq!(read_pixel_size(&p).unwrap(), None);
+        let inch_tiff = |name: &str, dpi: u32| {
+            let p = dir.path().join(name);
+            let mut enc = TiffEncoder::new(File::create(&p).unwrap()).unwrap();
+            let mut im = enc.new_image::<colortype::RGB8>(2, 2).unwrap();
+            im.resolution(
+                tiff::tags::ResolutionUnit::Inch,
+                tiff::encoder::Rational { n: dpi, d: 1 },
+            );
+            im.write_data(&[0u8; 12]).unwrap();
+            p
+        };
+        assert_eq!(read_pixel_size(&inch_tiff("dpi.tiff", 300)).unwrap(), None);
         // An inch-based resolution from another tool: 5080 dpi is 5 µm.
-        let p = dir.path().join("other.tiff");
-        let mut enc = TiffEncoder::new(File::create(&p).unwrap()).unwrap();
-        let mut im = enc.new_image::<colortype::RGB8>(2, 2).unwrap();
-        im.resolution(
-            tiff::tags::ResolutionUnit::Inch,
-            tiff::encoder::Rational { n: 5080, d: 1 },
-        );
-        im.write_data(&[0u8; 12]).unwrap();
         assert_eq!(
-            read_pixel_size(&p).unwrap(),
+            read_pixel_size(&inch_tiff("other.tiff", 5080)).unwrap(),
             Some((5.0, PixelSizeSource::TiffResolution))
         );
     }
