@@ -228,3 +228,91 @@ fn an_unplugged_port_that_never_returns_fails_within_the_reconnect_timeout() {
     assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
     drop(sim);
 }
+
+/// A serial transport whose reopen lands on another port: an adapter that re-enumerated
+/// onto a different stage.
+struct Swapping {
+    inner: SerialTransport,
+    other: String,
+    fail_next_write: bool,
+}
+
+impl oneshot_brdf::stage::Transport for Swapping {
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        if std::mem::take(&mut self.fail_next_write) {
+            return Err(std::io::Error::other("unplugged"));
+        }
+        self.inner.write_all(bytes)
+    }
+    fn read(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
+        self.inner.read(buf, timeout)
+    }
+    fn discard_input(&mut self) -> std::io::Result<()> {
+        self.inner.discard_input()
+    }
+    fn reopen(&mut self) -> std::io::Result<()> {
+        self.inner = SerialTransport::open(&self.other, 115_200)?;
+        Ok(())
+    }
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn baud(&self) -> u32 {
+        115_200
+    }
+}
+
+#[test]
+fn another_unit_answering_after_a_reconnect_is_refused() {
+    let serial = |s: &str| StageParams {
+        serial: s.into(),
+        ..Default::default()
+    };
+    let a = start(LinkFaults::default(), serial("SIM-A"), 1);
+    let b = start(LinkFaults::default(), serial("SIM-B"), 2);
+    let t = Swapping {
+        inner: SerialTransport::open(a.path().to_str().unwrap(), 115_200).unwrap(),
+        other: b.path().to_str().unwrap().into(),
+        fail_next_write: false,
+    };
+    let mut stage = Stage::connect(t, fast_cfg()).unwrap();
+    stage.home(1).unwrap();
+    stage.move_to_deg(1, 0.5).unwrap();
+    // The next request finds the port gone; the reopened port is another stage.
+    stage.transport_mut().fail_next_write = true;
+    let err = stage.move_to_deg(1, 0.6).expect_err("a different unit");
+    assert!(matches!(err, StageError::DifferentUnit { .. }), "{err}");
+    let m = err.to_string();
+    assert!(m.contains("SIM-A") && m.contains("SIM-B"), "{m}");
+    assert_eq!(
+        stage.identity().serial,
+        "SIM-A",
+        "the identity is not replaced"
+    );
+}
+
+#[test]
+fn the_link_is_absent_while_unplugged_never_dangling() {
+    let link = LinkFaults {
+        disconnect: 1.0,
+        reconnect_ms: 400,
+        ..Default::default()
+    };
+    let sim = start(link, StageParams::default(), 1);
+    let mut t = SerialTransport::open(sim.path().to_str().unwrap(), 115_200).unwrap();
+    use oneshot_brdf::stage::Transport;
+    t.write_all(b"/1 0 id\n").unwrap();
+    let (mut absent, t0) = (0, Instant::now());
+    while t0.elapsed() < Duration::from_millis(800) {
+        match std::fs::read_link(sim.path()) {
+            Ok(target) => assert!(
+                target.exists() || std::fs::read_link(sim.path()).ok() != Some(target.clone()),
+                "the link points at {} which is gone",
+                target.display()
+            ),
+            Err(_) => absent += 1,
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    assert!(absent > 0, "the link was withdrawn during the unplug");
+}

@@ -12,11 +12,19 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// Run the simulated OneShot GT-2 goniometer stage on a pseudo-terminal.
 ///
 /// Prints the port's path on the first line of standard output, then serves the stage
-/// protocol (firmware-protocol/PROTOCOL.md) until interrupted (Ctrl-C). Connect with
-/// `gonio-calibrate --port <path>` or type commands in a terminal program, e.g.
-/// `picocom -b 115200 <path>` then `/1 0 id`.
+/// protocol (firmware-protocol/PROTOCOL.md) until stopped (Ctrl-C, SIGTERM or SIGHUP;
+/// the published link is removed). Connect with `gonio-calibrate --port <path>
+/// --sim-camera` or type commands in a terminal program, e.g. `picocom -b 115200 <path>`
+/// then `/1 0 id`.
+///
+/// The path is a symbolic link that stays valid across simulated unplugs (it is absent
+/// while "unplugged"). Without --link it lies in a private temporary folder; --link PATH
+/// claims PATH for this process (PATH.lock beside it) and refuses a path that exists
+/// and is not a link a gonio-sim made, or one another running gonio-sim holds.
 ///
 /// Fault rates are probabilities per reply (disconnect: per request).
+///
+/// Exit codes: 0 stopped; 2 bad options or a --link path that cannot be claimed.
 #[derive(Parser, Debug)]
 #[command(
     name = "gonio-sim",
@@ -28,9 +36,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 )]
 struct Args {
     /// Path of the symbolic link to publish the port at (stable across simulated
-    /// reconnects).
-    #[arg(long, default_value = "/tmp/gonio-sim.tty")]
-    link: PathBuf,
+    /// reconnects); a private temporary path when omitted.
+    #[arg(long, value_name = "PATH")]
+    link: Option<PathBuf>,
+    /// Serial number the stage reports; unique per run when omitted.
+    #[arg(long)]
+    serial: Option<String>,
     /// Device time per real time: 1 = real time, 100 = moves a hundred times faster.
     #[arg(long, default_value_t = 1.0)]
     time_scale: f64,
@@ -70,6 +81,9 @@ struct Args {
     /// Probability of unplugging after a request.
     #[arg(long, default_value_t = 0.0)]
     disconnect: f64,
+    /// Unplug once after this many requests (0: never).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    disconnect_after: u64,
     /// An unplug also power-cycles the stage (loses the reference).
     #[arg(long)]
     disconnect_loses_home: bool,
@@ -85,6 +99,14 @@ struct Args {
     /// Protocol version to announce (to test hosts against other versions).
     #[arg(long, default_value_t = oneshot_brdf::protocol::PROTOCOL_VERSION)]
     protocol_version: u32,
+}
+
+/// A serial number no other running instance has: the process id and the start time.
+fn unique_serial() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!("SIM-{:X}-{:05X}", std::process::id(), nanos >> 12)
 }
 
 fn main() -> ExitCode {
@@ -123,6 +145,7 @@ fn main() -> ExitCode {
             position_noise_usteps: a.position_noise_mdeg * per_mdeg,
             backlash_usteps: a.backlash_mdeg * per_mdeg,
             protocol: a.protocol_version,
+            serial: a.serial.clone().unwrap_or_else(unique_serial),
             ..defaults
         },
         motion_faults: MotionFaults {
@@ -139,25 +162,37 @@ fn main() -> ExitCode {
             duplicate: a.duplicate,
             spurious_alert: a.spurious_alert,
             disconnect: a.disconnect,
+            disconnect_after_requests: a.disconnect_after,
             disconnect_loses_home: a.disconnect_loses_home,
             reconnect_ms: 200,
         },
         seed: a.seed,
-        link_path: Some(a.link.clone()),
+        link_path: a.link.clone(),
     };
+    if let Some(bad) = cfg
+        .params
+        .serial
+        .chars()
+        .find(|c| !c.is_ascii_alphanumeric() && *c != '-')
+    {
+        eprintln!("error: --serial may hold letters, digits and '-', not {bad:?}");
+        return ExitCode::from(2);
+    }
     let server = match SimServer::start(cfg, Arc::new(ScaledClock::new(a.time_scale))) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!(
-                "error: cannot start the simulated stage at {}: {e} (is the folder writable?)",
-                a.link.display()
-            );
+            let at = a
+                .link
+                .as_ref()
+                .map_or("a temporary path".into(), |l| l.display().to_string());
+            eprintln!("error: cannot start the simulated stage at {at}: {e}");
             return ExitCode::from(2);
         }
     };
     println!("{}", server.path().display());
     eprintln!(
-        "gonio-sim: serving the simulated GT-2 stage at {} (Ctrl-C to stop)",
+        "gonio-sim: serving the simulated GT-2 stage, serial {}, at {} (Ctrl-C to stop)",
+        server.handle().serial(),
         server.path().display()
     );
     let stop = Arc::new(AtomicBool::new(false));

@@ -4,13 +4,16 @@
 //! The port is published as a symbolic link (stable path) to the current pty slave, so
 //! an injected disconnect can behave like a USB adapter that re-enumerates: the pty is
 //! torn down (the host reads EOF or EIO), a new one is created after `reconnect_ms` and
-//! the link re-pointed; the host reopens the same path. Link faults are drawn per reply
+//! the link re-pointed; the host reopens the same path. The link is claimed for this
+//! process ([`crate::sim::link::PortLink`]) and removed while no pty is served, so it
+//! never points at a pty this process does not own. Link faults are drawn per reply
 //! from a seeded stream: drop the reply, drop one byte, corrupt one byte (the LRC then
 //! fails), delay it, send it twice, send a spurious alert, or disconnect.
 
 use crate::protocol::codec::{Activity, Alert, DeviceMessage, Flags};
 use crate::sim::clock::Clock;
 use crate::sim::firmware::{Firmware, MotionFaults, StageParams};
+use crate::sim::link::PortLink;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serialport::{SerialPort, TTYPort};
@@ -40,6 +43,8 @@ pub struct LinkFaults {
     pub spurious_alert: f64,
     /// Unplug the port after executing a request (its reply is lost).
     pub disconnect: f64,
+    /// Unplug once after this many requests (0: never), for a reproducible loss.
+    pub disconnect_after_requests: u64,
     /// Whether an unplug also power-cycles the stage (the reference is lost).
     pub disconnect_loses_home: bool,
     /// Real-time pause before the port reappears, ms.
@@ -112,6 +117,10 @@ impl SimHandle {
         let now = self.clock.now_s();
         lock(&self.firmware).true_tilt_deg(axis, now)
     }
+    /// The serial number the stage reports.
+    pub fn serial(&self) -> String {
+        lock(&self.firmware).params().serial.clone()
+    }
     /// Link statistics so far.
     pub fn stats(&self) -> LinkStats {
         lock(&self.stats).clone()
@@ -132,6 +141,8 @@ pub struct SimServer {
     handle: SimHandle,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+    // Dropped in this order: the link, then its temporary folder.
+    link: Arc<PortLink>,
     _tmp: Option<tempdir::TempDirGuard>,
 }
 
@@ -145,14 +156,7 @@ mod tempdir {
     }
 }
 
-fn publish(link: &Path, target: &str) -> std::io::Result<()> {
-    let tmp = link.with_extension("new");
-    let _ = std::fs::remove_file(&tmp);
-    std::os::unix::fs::symlink(target, &tmp)?;
-    std::fs::rename(&tmp, link)
-}
-
-fn open_pty(link: &Path) -> std::io::Result<(TTYPort, TTYPort)> {
+fn open_pty(link: &PortLink) -> std::io::Result<(TTYPort, TTYPort)> {
     let (mut master, slave) = TTYPort::pair().map_err(std::io::Error::other)?;
     master
         .set_timeout(Duration::from_millis(2))
@@ -160,7 +164,7 @@ fn open_pty(link: &Path) -> std::io::Result<(TTYPort, TTYPort)> {
     let name = slave
         .name()
         .ok_or_else(|| std::io::Error::other("pty without a name"))?;
-    publish(link, &name)?;
+    link.publish(&name)?;
     Ok((master, slave))
 }
 
@@ -192,18 +196,20 @@ impl SimServer {
             stats: Arc::new(Mutex::new(LinkStats::default())),
         };
         let stop = Arc::new(AtomicBool::new(false));
-        let first = open_pty(&path)?;
+        let link = Arc::new(PortLink::claim(&path).map_err(std::io::Error::other)?);
+        let first = open_pty(&link)?;
         let thread = {
-            let (handle, stop, path) = (handle.clone(), stop.clone(), path.clone());
+            let (handle, stop, link) = (handle.clone(), stop.clone(), link.clone());
             std::thread::Builder::new()
                 .name("gonio-sim".into())
-                .spawn(move || serve(first, &path, &cfg, &handle, &stop))?
+                .spawn(move || serve(first, &link, &cfg, &handle, &stop))?
         };
         Ok(Self {
             path,
             handle,
             stop,
             thread: Some(thread),
+            link,
             _tmp: tmp,
         })
     }
@@ -225,15 +231,13 @@ impl Drop for SimServer {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
-        if self._tmp.is_none() {
-            let _ = std::fs::remove_file(&self.path);
-        }
+        self.link.withdraw();
     }
 }
 
 fn serve(
     first: (TTYPort, TTYPort),
-    link: &Path,
+    link: &PortLink,
     cfg: &SimConfig,
     h: &SimHandle,
     stop: &AtomicBool,
@@ -253,6 +257,8 @@ fn serve(
             continue;
         };
         let unplugged = serve_session(&mut master, cfg, h, stop, &mut rng);
+        // Unplugged: no link until the next pty, so none can lead elsewhere.
+        link.withdraw();
         drop(slave);
         drop(master);
         if !unplugged {
@@ -295,14 +301,18 @@ fn serve_session(
                 }
                 continue;
             }
-            lock(&h.stats).requests += 1;
+            let n_requests = {
+                let mut st = lock(&h.stats);
+                st.requests += 1;
+                st.requests
+            };
             let msgs = lock(&h.firmware).handle_line(&line, h.clock.now_s());
             line.clear();
             out.extend(
                 msgs.into_iter()
                     .map(|m| (m.clone(), matches!(m, DeviceMessage::Reply(_)))),
             );
-            if rng.random::<f64>() < f.disconnect {
+            if rng.random::<f64>() < f.disconnect || n_requests == f.disconnect_after_requests {
                 lock(&h.stats).disconnects += 1;
                 return true;
             }

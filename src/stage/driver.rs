@@ -192,13 +192,25 @@ pub enum StageError {
     },
     /// The port vanished and did not come back.
     #[error(
-        "{port} disappeared and did not come back within {secs} s: check the USB cable and adapter"
+        "{port} disappeared and did not come back within {secs:.1} s: check the USB cable and adapter"
     )]
     Disconnected {
         /// Port.
         port: String,
         /// Seconds waited.
         secs: f64,
+    },
+    /// Another unit answered after a reconnect.
+    #[error(
+        "after reconnecting, {port} answers as {now}, not the stage {was} this run started with: reconnect the original stage (positions are not carried between units)"
+    )]
+    DifferentUnit {
+        /// Port.
+        port: String,
+        /// The serial (and model) at connect.
+        was: String,
+        /// The serial (and model) now.
+        now: String,
     },
     /// A move did not finish in time.
     #[error(
@@ -327,6 +339,11 @@ impl<T: Transport> Stage<T> {
     /// The stage's identity.
     pub fn identity(&self) -> &Identity {
         &self.identity
+    }
+
+    /// The transport (to inspect it, or to inject faults in tests).
+    pub fn transport_mut(&mut self) -> &mut T {
+        &mut self.t
     }
 
     /// Link counters so far.
@@ -499,9 +516,12 @@ impl<T: Transport> Stage<T> {
         })
     }
 
-    /// Reopens a vanished port, repeats the handshake and checks the reference.
+    /// Reopens a vanished port, repeats the handshake and checks that the same unit
+    /// answers with its reference intact; retries until `reconnect_timeout` while the
+    /// port keeps vanishing.
     fn reconnect(&mut self) -> Result<(), StageError> {
         if self.reconnecting {
+            // Gone again during the handshake: the outer call retries or gives up.
             return Err(StageError::Disconnected {
                 port: self.t.name().into(),
                 secs: 0.0,
@@ -509,35 +529,59 @@ impl<T: Transport> Stage<T> {
         }
         self.stats.reconnects += 1;
         let start = Instant::now();
+        let before = self.identity.clone();
         loop {
-            if self.t.reopen().is_ok() {
-                break;
+            let gone = |s: &Self| StageError::Disconnected {
+                port: s.t.name().into(),
+                secs: start.elapsed().as_secs_f64(),
+            };
+            if self.t.reopen().is_err() {
+                if start.elapsed() > self.cfg.reconnect_timeout {
+                    return Err(gone(self));
+                }
+                std::thread::sleep(Duration::from_millis(20));
+                continue;
             }
-            if start.elapsed() > self.cfg.reconnect_timeout {
-                return Err(StageError::Disconnected {
+            self.rx.clear();
+            let _ = self.t.discard_input();
+            self.reconnecting = true;
+            let result = self.check_same_unit(&before);
+            self.reconnecting = false;
+            match result {
+                Err(StageError::Disconnected { .. })
+                    if start.elapsed() <= self.cfg.reconnect_timeout =>
+                {
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                Err(StageError::Disconnected { .. }) => return Err(gone(self)),
+                other => return other,
+            }
+        }
+    }
+
+    /// The handshake after a reopen: the same serial and model, every homed axis
+    /// still homed.
+    fn check_same_unit(&mut self, before: &Identity) -> Result<(), StageError> {
+        self.handshake()?;
+        let unit = |i: &Identity| format!("{} {} serial {}", i.vendor, i.model, i.serial);
+        if (unit(before)) != unit(&self.identity) {
+            let now = unit(&self.identity);
+            self.identity = before.clone();
+            return Err(StageError::DifferentUnit {
+                port: self.t.name().into(),
+                was: unit(before),
+                now,
+            });
+        }
+        for axis in 1..=self.identity.axes {
+            if self.homed.get(axis as usize - 1) == Some(&true) && !self.state(axis)?.homed {
+                return Err(StageError::ReferenceLost {
+                    axis,
                     port: self.t.name().into(),
-                    secs: self.cfg.reconnect_timeout.as_secs_f64(),
                 });
             }
-            std::thread::sleep(Duration::from_millis(20));
         }
-        self.rx.clear();
-        let _ = self.t.discard_input();
-        self.reconnecting = true;
-        let result = (|| {
-            self.handshake()?;
-            for axis in 1..=self.identity.axes {
-                if self.homed.get(axis as usize - 1) == Some(&true) && !self.state(axis)?.homed {
-                    return Err(StageError::ReferenceLost {
-                        axis,
-                        port: self.t.name().into(),
-                    });
-                }
-            }
-            Ok(())
-        })();
-        self.reconnecting = false;
-        result
+        Ok(())
     }
 
     fn check(&self, axis: u8, command: &Command, r: &Reply) -> Result<(), StageError> {
@@ -660,6 +704,12 @@ impl<T: Transport> Stage<T> {
     /// Degrees to µsteps, rounded.
     pub fn deg_to_usteps(&self, deg: f64) -> i64 {
         (deg * self.identity.usteps_per_deg as f64).round() as i64
+    }
+
+    /// An axis's travel, degrees (from the handshake's limits); `None` for no such axis.
+    pub fn travel_deg(&self, axis: u8) -> Option<(f64, f64)> {
+        let (lo, hi) = *self.identity.limits.get((axis as usize).checked_sub(1)?)?;
+        Some((self.usteps_to_deg(lo), self.usteps_to_deg(hi)))
     }
 
     /// µsteps to degrees.

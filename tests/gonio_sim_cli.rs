@@ -1,0 +1,128 @@
+//! The `gonio-sim` binary as a user runs it: the published link is claimed, never
+//! replaces a file, is removed on SIGTERM, and each instance reports its own serial;
+//! `gonio-calibrate --port` on it tells the user about `--resume` when the stage is lost.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn sim(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_gonio-sim"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("gonio-sim starts")
+}
+
+/// The port path gonio-sim prints on its first line.
+fn port_of(child: &mut Child) -> String {
+    let mut line = String::new();
+    BufReader::new(child.stdout.as_mut().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    line.trim().to_string()
+}
+
+fn terminate(child: &mut Child) -> std::process::ExitStatus {
+    // SAFETY: sending a signal to our own child.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(5), "SIGTERM ignored");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn serial_of(port: &str) -> String {
+    use oneshot_brdf::stage::{SerialTransport, Stage, StageConfig};
+    let t = SerialTransport::open(port, 115_200).unwrap();
+    Stage::connect(t, StageConfig::default())
+        .unwrap()
+        .identity()
+        .serial
+        .clone()
+}
+
+#[test]
+fn the_link_is_claimed_never_replaces_a_file_and_goes_on_sigterm() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("notes.txt");
+    std::fs::write(&file, "precious").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_gonio-sim"))
+        .args(["--link", file.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("not a link made by gonio-sim"), "{e}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "precious");
+
+    let link = dir.path().join("stage.tty");
+    let l = link.to_str().unwrap();
+    let mut a = sim(&["--link", l]);
+    assert_eq!(port_of(&mut a), l);
+    let o = Command::new(env!("CARGO_BIN_EXE_gonio-sim"))
+        .args(["--link", l])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "a held link is refused: {e}");
+    assert!(e.contains("another running gonio-sim"), "{e}");
+    assert!(Path::new(l).exists(), "the first instance still serves");
+    assert!(terminate(&mut a).success());
+    assert!(
+        std::fs::symlink_metadata(&link).is_err(),
+        "link removed on SIGTERM"
+    );
+}
+
+#[test]
+fn each_instance_has_its_own_path_and_serial() {
+    let mut a = sim(&[]);
+    let mut b = sim(&["--serial", "LAB-7"]);
+    let mut c = sim(&[]);
+    let (pa, pb, pc) = (port_of(&mut a), port_of(&mut b), port_of(&mut c));
+    assert!(pa != pc, "no shared default path");
+    let (sa, sb, sc) = (serial_of(&pa), serial_of(&pb), serial_of(&pc));
+    assert_eq!(sb, "LAB-7");
+    assert!(sa != sc, "default serials differ: {sa} {sc}");
+    for mut ch in [a, b, c] {
+        assert!(terminate(&mut ch).success());
+    }
+    assert!(!Path::new(&pa).exists() && !Path::new(&pc).exists());
+}
+
+#[test]
+fn a_stage_lost_mid_sweep_points_to_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = sim(&[
+        "--time-scale",
+        "400",
+        "--disconnect-after",
+        "150",
+        "--disconnect-loses-home",
+    ]);
+    let port = port_of(&mut s);
+    let out = dir.path().join("cal");
+    let o = Command::new(env!("CARGO_BIN_EXE_gonio-calibrate"))
+        .args(["--port", &port, "--sim-camera", "--to", "1", "-o"])
+        .arg(&out)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("lost its reference") && e.contains("--resume") && e.contains("sweep.csv"),
+        "{e}"
+    );
+    assert!(terminate(&mut s).success());
+}
