@@ -48,7 +48,7 @@ fn main() {
             stage: StageConfig::default(),
         };
         let t = std::time::Instant::now();
-        job.run(&AtomicBool::new(false), |_, _, _| {})
+        job.run(&AtomicBool::new(false), |_, _, _, _| {})
             .expect("sweep");
         let sweep_s = t.elapsed().as_secs_f64();
         let fit =

@@ -297,7 +297,7 @@ fn a_failing_or_hanging_camera_command_is_named_and_keeps_what_was_recorded() {
         out.to_str().unwrap(),
     ]);
     let e = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(o.status.code(), Some(1), "a runtime failure: {e}");
     assert!(
         e.contains("camera command") && e.contains("camera unplugged"),
         "{e}"
@@ -311,23 +311,212 @@ fn a_failing_or_hanging_camera_command_is_named_and_keeps_what_was_recorded() {
         "recorded frames kept"
     );
 
+    // A hanging command: the shell's child (`sleep`) must die with it.
     let out2 = dir.path().join("cal2");
     let t0 = Instant::now();
+    let marker = format!("31.{}", std::process::id());
     let o = run(&[
         "--simulate",
         "--sim-time-scale",
         "400",
         "--camera-cmd",
-        "sleep 30",
+        &format!("sleep {marker}; echo never"),
         "--camera-timeout-s",
         "0.5",
         "-o",
         out2.to_str().unwrap(),
     ]);
     let e = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("did not finish within 0.5 s"), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(15));
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(
+        running_with(&marker).is_empty(),
+        "the capture command's child outlived its timeout: {:?}",
+        running_with(&marker)
+    );
+}
+
+/// Process ids whose command line contains `needle`.
+fn running_with(needle: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        if !name.chars().all(|c| c.is_ascii_digit()) {
+            continue;
+        }
+        if let Ok(cmd) = std::fs::read(entry.path().join("cmdline")) {
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            if cmd.contains(needle) && !cmd.contains("gonio-calibrate") {
+                found.push(format!("{name}: {cmd}"));
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn a_resume_with_other_settings_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cal");
+    let o = out.to_str().unwrap();
+    let base = [
+        "--simulate",
+        "--sim-time-scale",
+        "400",
+        "--to",
+        "0.3",
+        "-o",
+        o,
+    ];
+    let first = calibrate()
+        .args(base)
+        .output()
+        .expect("gonio-calibrate runs");
+    assert!(first.status.success());
+    for (flag, value, key) in [
+        ("--seed", "2", "camera.seed"),
+        ("--sim-frame", "64x64", "camera.width_px"),
+        ("--roi", "0.3", "roi.fraction"),
+        ("--step", "0.02", "plan.step_deg"),
+    ] {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend(["--resume", flag, value]);
+        let r = run(&args);
+        let e = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{flag}: {e}");
+        assert!(
+            e.contains(key) && e.trim().lines().count() == 1,
+            "{flag}: {e}"
+        );
+    }
+    let mut args: Vec<&str> = base.to_vec();
+    args.push("--resume");
+    assert!(run(&args).status.success(), "the same flags resume");
+}
+
+#[test]
+fn dark_first_frames_stop_the_sweep_early_and_are_measured_again_on_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let black = dir.path().join("black.png");
+    write_rgb(
+        &black,
+        &Grid::filled(16, 12, 4.7, [0.0f32; 3]),
+        ImageFormat::Png16,
+    )
+    .unwrap();
+    // A camera with its light switched by a flag file; lit frames of every angle.
+    let alphas: Vec<f64> = (0..=30).map(|k| k as f64 * 0.01).collect();
+    let r = Renderer::new(&SystemDefinition::default(), CameraConfig::default());
+    for (k, a) in alphas.iter().enumerate() {
+        let img = r.render(&Grid::filled(16, 12, 4.7, 2.0 * a.to_radians()), k as u64);
+        let name = dir.path().join(format!("a{a:.6}.png"));
+        write_rgb(&name, &img, ImageFormat::Png16).unwrap();
+    }
+    let flag = dir.path().join("light-off");
+    std::fs::write(&flag, "").unwrap();
+    let cmd = format!(
+        "if [ -e {flag} ]; then cp {black} {{path}}; else cp {d}/a{{angle}}.png {{path}}; fi",
+        flag = flag.display(),
+        black = black.display(),
+        d = dir.path().display()
+    );
+    let out = dir.path().join("cal");
+    let mut args = vec![
+        "--simulate",
+        "--sim-time-scale",
+        "400",
+        "--to",
+        "0.3",
+        "--camera-cmd",
+        &cmd,
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    let t0 = Instant::now();
+    let o = run(&args);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("the first 5 frames") && e.contains("frame-000005.png") && e.contains("dark"),
+        "{e}"
+    );
+    assert!(
+        e.contains("warning: ") && e.contains("frame-000001.png"),
+        "{e}"
+    );
+    assert!(t0.elapsed() < Duration::from_secs(20));
+    let rows = SweepFile::read(&out.join("sweep.csv"), false).unwrap().rows;
+    assert_eq!(
+        rows.len(),
+        5,
+        "stopped after the first frames, all recorded"
+    );
+    // Light on: a resume measures the dark frames again and completes the sweep.
+    std::fs::remove_file(&flag).unwrap();
+    args.push("--resume");
+    let o = run(&args);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    let rows = SweepFile::read(&out.join("sweep.csv"), false).unwrap().rows;
+    let lit: BTreeSet<usize> = rows
+        .iter()
+        .filter(|r| r.n_pixels > 0)
+        .map(|r| r.index)
+        .collect();
+    assert_eq!(lit.len(), alphas.len(), "every angle has a lit frame");
+    assert_eq!(
+        rows.len(),
+        alphas.len() + 5,
+        "the dark rows are kept as recorded"
+    );
+    assert!(FitFile::load(&out.join("fit.json")).is_ok());
+}
+
+#[test]
+fn travel_step_and_camera_are_checked_before_anything_moves() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cal");
+    let o = out.to_str().unwrap();
+    let t0 = Instant::now();
+    let r = run(&["--simulate", "--to", "90", "-o", o]);
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("travel") && e.contains("nothing was moved"),
+        "{e}"
+    );
+    assert!(
+        t0.elapsed() < Duration::from_secs(10),
+        "refused before sweeping"
+    );
+    assert!(!out.join("sweep.csv").exists());
+    let r = run(&["--simulate", "--step", "0.1", "-o", o]);
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("step too coarse") && e.contains("--step 0.0"),
+        "{e}"
+    );
+    let r = run(&["--port", "/dev/null", "-o", o]);
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("--camera-cmd") && e.contains("--sim-camera"),
+        "{e}"
+    );
+    let r = run(&["--port", "/nonexistent/ttyUSB9", "--sim-camera", "-o", o]);
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(
+        r.status.code(),
+        Some(1),
+        "a failed open is a device failure: {e}"
+    );
+    assert!(
+        e.contains("/nonexistent/ttyUSB9") && e.contains("cable"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -30,6 +30,10 @@ use std::time::Duration;
 ///   gonio-calibrate --simulate -o out/calib                  (no hardware needed)
 ///   gonio-calibrate --port /dev/ttyUSB0 --camera-cmd 'gphoto2 --capture-image-and-download --filename {path}' -o calib
 ///   gonio-calibrate fit --sweep calib/sweep.csv -o calib/fit.json
+///
+/// Exit codes: 0 done; 1 runtime failure (stage, camera, unusable frames, output);
+/// 2 usage or bad input (options, plan, files, a resume with other settings);
+/// 130 interrupted (everything measured is kept: rerun with --resume).
 #[derive(Parser, Debug)]
 #[command(
     name = "gonio-calibrate",
@@ -67,6 +71,10 @@ struct PortArgs {
     /// Use the built-in simulated stage (on a real pseudo-terminal) and camera.
     #[arg(long)]
     simulate: bool,
+    /// With --port and no --camera-cmd: take frames from the simulated camera at the
+    /// commanded angles (to exercise a real stage without a camera).
+    #[arg(long, conflicts_with = "camera_cmd")]
+    sim_camera: bool,
 }
 
 #[derive(Args, Debug)]
@@ -297,10 +305,10 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
         },
         None => {
             let (width, height) = parse_frame(&a.sim.sim_frame)?;
-            if !a.port.simulate {
-                eprintln!(
-                    "warning: no --camera-cmd: using the simulated camera at the commanded angles"
-                );
+            if !a.port.simulate && !a.port.sim_camera {
+                return Err(usage(
+                    "a real --port needs a camera: give --camera-cmd TEMPLATE (or --sim-camera to sweep the real stage with the simulated camera)",
+                ));
             }
             CameraChoice::Sim {
                 width,
@@ -341,10 +349,13 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let report = job.run(stop, |done, total, row| {
+    let report = job.run(stop, |done, total, row, unusable| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(format!("α {:.3}° hue {:.1}°", row.angle_deg, row.hue_deg));
+        if let Some(u) = unusable {
+            bar.suspend(|| eprintln!("warning: {} gave no hue: {}", u.name, u.diagnosis));
+        }
     });
     bar.finish_and_clear();
     let report = report?;
@@ -368,6 +379,15 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
             "link: {} requests, {} retries, {} timeouts, {} corrupt lines, {} reconnects",
             d.requests, d.retries, d.timeouts, d.corrupt_lines, d.reconnects
         );
+        if !report.unusable.is_empty() {
+            let u = &report.unusable;
+            println!(
+                "{} frames gave no hue (α {}°..{}°), recorded and left out of the fit; a --resume measures them again",
+                u.len(),
+                u[0].angle_deg,
+                u[u.len() - 1].angle_deg
+            );
+        }
         for f in &report.files {
             println!("  wrote {}", f.display());
         }
@@ -386,6 +406,7 @@ fn main() -> ExitCode {
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || {
         if s2.swap(true, Ordering::SeqCst) {
+            oneshot_brdf::calib::source::abort_capture();
             std::process::exit(130);
         }
         eprintln!("\ninterrupt: finishing the current angle (Ctrl-C again to quit at once)");

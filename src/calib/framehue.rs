@@ -128,6 +128,55 @@ pub fn frame_hue(img: &Grid<[f32; 3]>, roi: &HueRoi) -> FrameHue {
     }
 }
 
+/// How a frame's region of interest is exposed: the shares of dark and clipped pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Exposure {
+    /// Share of pixels darker than [`HueRoi::dark`], 0–1.
+    pub dark_share: f64,
+    /// Share of pixels with a channel at or above [`HueRoi::clip`], 0–1.
+    pub clipped_share: f64,
+}
+
+impl Exposure {
+    /// What is wrong with a frame that gave no hue, in words, with what to check.
+    pub fn diagnosis(&self) -> &'static str {
+        if self.dark_share >= 0.5 {
+            "dark: lens cap on, light off, exposure too short, or the ray beyond the filter"
+        } else if self.clipped_share >= 0.5 {
+            "saturated: exposure too long or gain too high"
+        } else {
+            "no coloured pixels: is the plate in view and the filter in place?"
+        }
+    }
+}
+
+/// Measures the exposure of the region of interest `frame_hue` uses.
+pub fn exposure(img: &Grid<[f32; 3]>, roi: &HueRoi) -> Exposure {
+    let (nx, ny) = (img.nx(), img.ny());
+    let f = roi.fraction.clamp(0.01, 1.0);
+    let w = ((nx as f64 * f).round() as usize).clamp(1, nx.max(1));
+    let h = ((ny as f64 * f).round() as usize).clamp(1, ny.max(1));
+    let (x0, y0) = ((nx - w) / 2, (ny - h) / 2);
+    let (mut dark, mut clipped, mut n) = (0usize, 0usize, 0usize);
+    for j in y0..y0 + h {
+        for i in x0..x0 + w {
+            let p = img.get(i, j);
+            let max = p.iter().fold(f32::NEG_INFINITY, |a, &v| a.max(v)) as f64;
+            n += 1;
+            if !max.is_finite() || max < roi.dark {
+                dark += 1;
+            } else if max >= roi.clip {
+                clipped += 1;
+            }
+        }
+    }
+    let n = n.max(1) as f64;
+    Exposure {
+        dark_share: dark as f64 / n,
+        clipped_share: clipped as f64 / n,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,5 +204,14 @@ mod tests {
         assert!(fh.spread_deg > 1.0 && fh.spread_deg < 3.0);
         let black = Grid::filled(8, 8, 1.0, [0.0f32; 3]);
         assert_eq!(frame_hue(&black, &HueRoi::default()).n_pixels, 0);
+        let e = exposure(&black, &HueRoi::default());
+        assert_eq!((e.dark_share, e.clipped_share), (1.0, 0.0));
+        assert!(e.diagnosis().starts_with("dark"));
+        let white = Grid::filled(8, 8, 1.0, [1.0f32; 3]);
+        assert!(
+            exposure(&white, &HueRoi::default())
+                .diagnosis()
+                .starts_with("saturated")
+        );
     }
 }

@@ -8,7 +8,7 @@ use crate::calib::plot::plot_fit;
 use crate::calib::source::{
     CaptureError, CommandCamera, FrameSource, SimCamera, load_frame, read_manifest,
 };
-use crate::calib::sweep::{SweepError, SweepPlan, run_sweep};
+use crate::calib::sweep::{SweepError, SweepPlan, UnusableFrame, check_plan, run_sweep};
 use crate::calib::sweepfile::{Pass, SweepFile, SweepFileError, SweepRow};
 use crate::camera::CameraConfig;
 use crate::sim::clock::ScaledClock;
@@ -55,14 +55,38 @@ pub enum JobError {
     /// A bad option.
     #[error("{0}")]
     Usage(String),
+    /// The stage's port could not be opened.
+    #[error(
+        "cannot open {path}: {source}: check --port, the cable and permissions (dialout group)"
+    )]
+    Open {
+        /// Port.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
 }
 
 impl JobError {
-    /// Exit code: 130 for an interruption, 2 otherwise (bad input, device trouble).
+    /// Exit code: 130 for an interruption; 2 for usage and bad input (options, plan,
+    /// files, a resume that does not match); 1 for a runtime failure (stage, camera,
+    /// unusable frames, output).
     pub fn exit_code(&self) -> u8 {
         match self {
             JobError::Sweep(SweepError::Interrupted { .. }) => 130,
-            _ => 2,
+            JobError::Usage(_) | JobError::File(_) | JobError::Fit { .. } => 2,
+            JobError::Sweep(
+                SweepError::Plan(_)
+                | SweepError::ResumeMismatch { .. }
+                | SweepError::Exists(_)
+                | SweepError::TooCoarse { .. }
+                | SweepError::Travel { .. }
+                | SweepError::File(_),
+            ) => 2,
+            JobError::Capture(
+                CaptureError::Manifest { .. } | CaptureError::Image(_) | CaptureError::Size { .. },
+            ) => 2,
+            _ => 1,
         }
     }
 }
@@ -155,6 +179,8 @@ pub struct SweepReport {
     pub driver: DriverStats,
     /// Simulated link counters.
     pub link: Option<LinkStats>,
+    /// Frames of this run that gave no hue (recorded; measured again on resume).
+    pub unusable: Vec<UnusableFrame>,
 }
 
 /// The date to record: `SOURCE_DATE_EPOCH` when set (reproducible runs), else now.
@@ -286,9 +312,9 @@ impl SweepJob {
     pub fn run(
         &self,
         stop: &AtomicBool,
-        progress: impl FnMut(usize, usize, &SweepRow),
+        progress: impl FnMut(usize, usize, &SweepRow, Option<&UnusableFrame>),
     ) -> Result<SweepReport, JobError> {
-        self.plan.validate()?;
+        check_plan(&self.plan, &self.system)?;
         std::fs::create_dir_all(&self.out_dir).map_err(|e| JobError::Output {
             path: self.out_dir.display().to_string(),
             msg: e.to_string(),
@@ -320,13 +346,11 @@ impl SweepJob {
             (_, Some(s)) => (s.path().display().to_string(), 115_200),
             _ => unreachable!("a simulated port always has a server"),
         };
-        let transport = SerialTransport::open(&path, baud).map_err(|e| {
-            JobError::Usage(format!(
-                "cannot open {path}: {e}: check --port and permissions (dialout group)"
-            ))
-        })?;
+        let transport =
+            SerialTransport::open(&path, baud).map_err(|source| JobError::Open { path, source })?;
         let mut stage =
             Stage::connect(transport, self.stage.clone()).map_err(|e| JobError::Sweep(e.into()))?;
+        self.check_travel(&stage)?;
         stage
             .home(self.plan.axis)
             .map_err(|e| JobError::Sweep(e.into()))?;
@@ -382,7 +406,7 @@ impl SweepJob {
         );
         meta.insert("date".into(), record_date());
         let sweep_path = self.out_dir.join("sweep.csv");
-        let measured = run_sweep(
+        let outcome = run_sweep(
             &mut stage,
             camera.as_mut(),
             &self.plan,
@@ -396,7 +420,7 @@ impl SweepJob {
         let (out, mut files) = fit_sweep_file(&sweep_path, &self.out_dir.join("fit.json"))?;
         files.insert(0, sweep_path);
         Ok(SweepReport {
-            measured,
+            measured: outcome.measured,
             files,
             residual_rms_deg: out.fit.residuals.rms_deg,
             residual_max_deg: out.fit.residuals.max_abs_deg,
@@ -404,6 +428,28 @@ impl SweepJob {
             dead_zone_theta_deg: out.fit.dead_zone.theta_max_deg,
             driver: stage.stats().clone(),
             link: sim.as_ref().map(|s| s.handle().stats()),
+            unusable: outcome.unusable,
         })
+    }
+
+    /// Refuses a plan outside the stage's travel before the first move.
+    fn check_travel<T: crate::stage::Transport>(&self, stage: &Stage<T>) -> Result<(), JobError> {
+        let axis = self.plan.axis;
+        let Some((lo, hi)) = stage.travel_deg(axis) else {
+            return Err(JobError::Usage(format!(
+                "--axis {axis}: the stage has {} axes",
+                stage.identity().axes
+            )));
+        };
+        if self.plan.from_deg < lo || self.plan.to_deg > hi {
+            return Err(JobError::Sweep(SweepError::Travel {
+                axis,
+                from_deg: self.plan.from_deg,
+                to_deg: self.plan.to_deg,
+                lo_deg: lo,
+                hi_deg: hi,
+            }));
+        }
+        Ok(())
     }
 }

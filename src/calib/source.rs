@@ -6,7 +6,8 @@
 //!   for an external port, from the commanded angle.
 //! * [`CommandCamera`] runs an external capture command (gphoto2, a vendor tool, a
 //!   script) with `{angle}` and `{path}` substituted, after the stage has settled, and
-//!   reads the image it wrote; it is killed after its timeout.
+//!   reads the image it wrote. It runs in its own process group, and the whole group
+//!   (the shell and everything it started) is killed after its timeout.
 //! * [`read_manifest`] reads a frames folder's `frames.csv` (`angle_deg,file`) for
 //!   offline re-processing.
 //!
@@ -18,6 +19,7 @@ use crate::hue::srgb_to_linear;
 use crate::imageio::{ImageIoError, read_rgb};
 use crate::render::Renderer;
 use crate::system::SystemDefinition;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -89,6 +91,10 @@ pub trait FrameSource {
     fn capture(&mut self, angle_deg: f64, key: u64) -> Result<Grid<[f32; 3]>, CaptureError>;
     /// Settings for the sweep file's metadata.
     fn describe(&self) -> serde_json::Value;
+    /// The last frame's file, where it has one (for messages).
+    fn frame_name(&self) -> Option<String> {
+        None
+    }
 }
 
 /// The simulated camera looking at a flat plate.
@@ -140,6 +146,28 @@ impl FrameSource for SimCamera {
 
     fn describe(&self) -> serde_json::Value {
         serde_json::json!({"kind": "simulated", "width_px": self.width, "height_px": self.height, "seed": self.seed, "settings": self.camera})
+    }
+}
+
+/// The process group of the capture command now running (0: none).
+static ACTIVE_GROUP: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
+
+/// Kills the capture command now running, if any, with everything it started: for a
+/// program that must quit at once (a second Ctrl-C), since the command's own process
+/// group does not get the terminal's signals.
+pub fn abort_capture() {
+    let g = ACTIVE_GROUP.swap(0, std::sync::atomic::Ordering::SeqCst);
+    if g > 0 {
+        kill_group(g);
+    }
+}
+
+/// Ends a capture command's whole process group (the shell and its children).
+fn kill_group(group: libc::pid_t) {
+    // SAFETY: killpg only sends a signal; `group` is the id of a child we spawned as
+    // the leader of its own group, not yet reaped, so the id cannot have been reused.
+    unsafe {
+        libc::killpg(group, libc::SIGKILL);
     }
 }
 
@@ -209,17 +237,33 @@ impl FrameSource for CommandCamera {
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
+            .process_group(0)
             .spawn()
             .map_err(|source| CaptureError::Spawn {
                 cmd: cmd.clone(),
                 source,
             })?;
+        // Drain stderr on its own thread so a chatty command cannot block on a full pipe.
+        let (tx, rx) = std::sync::mpsc::channel();
+        if let Some(mut e) = child.stderr.take() {
+            std::thread::spawn(move || {
+                let mut text = String::new();
+                let _ = std::io::Read::read_to_string(&mut e, &mut text);
+                let _ = tx.send(text);
+            });
+        }
+        let group = child.id() as libc::pid_t;
+        ACTIVE_GROUP.store(group, std::sync::atomic::Ordering::SeqCst);
         let start = Instant::now();
         let status = loop {
             match child.try_wait() {
-                Ok(Some(s)) => break s,
+                Ok(Some(s)) => {
+                    ACTIVE_GROUP.store(0, std::sync::atomic::Ordering::SeqCst);
+                    break s;
+                }
                 Ok(None) if start.elapsed() > self.timeout => {
-                    let _ = child.kill();
+                    ACTIVE_GROUP.store(0, std::sync::atomic::Ordering::SeqCst);
+                    kill_group(group);
                     let _ = child.wait();
                     return Err(CaptureError::Timeout {
                         cmd,
@@ -227,14 +271,16 @@ impl FrameSource for CommandCamera {
                     });
                 }
                 Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-                Err(source) => return Err(CaptureError::Spawn { cmd, source }),
+                Err(source) => {
+                    ACTIVE_GROUP.store(0, std::sync::atomic::Ordering::SeqCst);
+                    kill_group(group);
+                    return Err(CaptureError::Spawn { cmd, source });
+                }
             }
         };
+        // A background child still holding stderr must not hold the sweep up.
+        let err = rx.recv_timeout(Duration::from_secs(1)).unwrap_or_default();
         if !status.success() {
-            let mut err = String::new();
-            if let Some(mut e) = child.stderr.take() {
-                let _ = std::io::Read::read_to_string(&mut e, &mut err);
-            }
             let tail: String = err
                 .trim()
                 .lines()
@@ -250,6 +296,15 @@ impl FrameSource for CommandCamera {
             });
         }
         load_frame(&path, self.srgb, &mut self.size)
+    }
+
+    fn frame_name(&self) -> Option<String> {
+        (self.count > 0).then(|| {
+            self.dir
+                .join(format!("frame-{:06}.png", self.count))
+                .display()
+                .to_string()
+        })
     }
 
     fn describe(&self) -> serde_json::Value {

@@ -63,7 +63,7 @@ pub enum UnwrapError {
     },
     /// The sweep does not start in the dead zone.
     #[error(
-        "the sweep does not start in the central dead zone (hue changes by {0:.2}° over its first angles): start it at α = 0"
+        "the sweep does not start in the central dead zone (hue changes by {0:.2}° over its first angles): start it at α = 0, with at least two angles in the dead zone (α < 0.065° on the paper's system)"
     )]
     NoDeadZone(f64),
 }
