@@ -4,12 +4,15 @@
 //! time of a 5472×3648 frame whose features cover 5 %.
 //!
 //! `cargo bench --bench solvers` runs every section (about 35 minutes on 2 cores, most of
-//! it the DNN's training); `-- numerical`, `-- dnn`, `-- stress`, `-- e2e` run one.
+//! it the DNN's training); `-- numerical`, `-- dnn`, `-- stress`, `-- auto`, `-- e2e`
+//! run one (`auto`: the smoothness policy on rough, kinked and terraced fields).
 //! Writes `bench/solvers.csv` (numerical), `bench/dnn.csv` (DNN training curves),
-//! `bench/stress.csv`, and the plot `bench/solvers.svg` from whichever CSVs exist.
+//! `bench/stress.csv`, `bench/auto.csv`, and the plot `bench/solvers.svg` from whichever CSVs exist.
 //! `DNN_ITERS=64:20000,128:5000,256:2000` sets the DNN's iterations per grid size;
 //! `RUST_LOG=debug cargo bench --bench solvers -- e2e` logs the stage times.
 
+#[path = "solvers/auto.rs"]
+mod auto;
 #[path = "solvers/dnn.rs"]
 mod dnn;
 #[path = "solvers/e2e.rs"]
@@ -40,7 +43,7 @@ fn main() {
     env_logger::init();
     std::fs::create_dir_all("bench").ok();
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let all = !["numerical", "dnn", "stress", "e2e"]
+    let all = !["numerical", "dnn", "stress", "auto", "e2e"]
         .iter()
         .any(|s| args.iter().any(|a| a == s));
     let want = |s: &str| all || args.iter().any(|a| a == s);
@@ -55,6 +58,9 @@ fn main() {
     }
     if want("stress") {
         stress::run();
+    }
+    if want("auto") {
+        auto::run();
     }
     if want("e2e") {
         e2e::run();

@@ -7,6 +7,8 @@ mod common;
 
 use common::{reconstruct, reconstruct_image, root, simulate};
 use oneshot_brdf::imageio::read_f32_tiff;
+use oneshot_brdf::solver::Cell;
+use oneshot_brdf::solver::fields::refined_reference;
 use serde_json::Value;
 use std::path::Path;
 
@@ -212,15 +214,35 @@ fn a_bump_on_a_plateau_is_solved_from_it() {
         out.to_str().unwrap(),
     ]));
     let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+    // The reference: the same samples as one eikonal problem (ring, plateau and cone
+    // all unknown, the plateau at slope 0), solved on a 4× finer grid; the pipeline
+    // solves the plateau and the cone on it as nested features.
     let t = (0.5f64.to_radians()).tan();
-    let (top, apex) = (15.0 * px * t, (15.0 + 12.0) * px * t);
-    let got = *h.get(60, 60) as f64;
-    assert!((got - apex).abs() < 0.05 * apex, "apex {got} vs {apex}");
-    let plateau = *h.get(60, 60 - 20) as f64;
-    assert!(
-        (plateau - top).abs() < 0.05 * top,
-        "plateau {plateau} vs {top}"
-    );
+    let r = |i: usize, j: usize| ((i as f64 - 59.5).powi(2) + (j as f64 - 59.5).powi(2)).sqrt();
+    let slope: Vec<f64> = (0..n * n)
+        .map(|k| {
+            let d = r(k % n, k / n);
+            if (30.0..45.0).contains(&d) || d < 12.0 {
+                t
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let cells: Vec<Cell> = (0..n * n)
+        .map(|k| {
+            if r(k % n, k / n) < 45.0 {
+                Cell::Unknown
+            } else {
+                Cell::Reference
+            }
+        })
+        .collect();
+    let reference = refined_reference(n, n, px, &slope, &cells);
+    for (what, (i, j)) in [("apex", (60, 60)), ("plateau", (60, 40))] {
+        let (got, want) = (*h.get(i, j) as f64, reference[j * n + i]);
+        assert!((got - want).abs() < 0.01 * want, "{what} {got} vs {want}");
+    }
 }
 
 /// A frame with nothing level says what it saw.

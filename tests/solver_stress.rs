@@ -197,3 +197,49 @@ fn the_dnn_gives_finite_heights_on_stress_fields() {
         assert!(h.iter().all(|v| v.is_finite()));
     }
 }
+
+/// Rough, terraced, creased and capped fields (and noisy and exact smooth ones) against
+/// a 4×-refined fine-grid reference: the defect correction is worse than fmm2 on the
+/// non-smooth ones, `auto` never measurably worse than fmm2 on any, and as accurate as
+/// the defect correction on the smooth paper surface.
+#[test]
+fn auto_is_never_measurably_worse_than_fmm2() {
+    use oneshot_brdf::solver::fields::{refined_reference, stress_fields};
+    let err = |name: &str, c: &Case| {
+        let sol = by_name(name).unwrap().solve(&c.problem()).unwrap();
+        c.errors(&sol.height_um).0
+    };
+    for n in [128, 256] {
+        let mut all: Vec<(String, Case)> = stress_fields()
+            .into_iter()
+            .map(|(k, f)| (k.to_string(), f.sample(n)))
+            .collect();
+        let mut noisy = paper_trig(n, 1.0);
+        noisy.slope = noisy.noisy_slope(0.02, NoisePattern::Uniform).0;
+        noisy.exact_um = refined_reference(n, n, noisy.spacing_um, &noisy.slope, &noisy.cells);
+        all.push(("noisy".into(), noisy));
+        all.push(("paper".into(), paper_trig(n, 1.0)));
+        all.push(("cone".into(), cone(n, 0.03)));
+        for (name, c) in &all {
+            let (e2, edc, eauto) = (err("fmm2", c), err("fmm2dc2", c), err("auto", c));
+            eprintln!("n={n} {name}: fmm2 {e2:.3e} fmm2dc2 {edc:.3e} auto {eauto:.3e}");
+            assert!(eauto <= 1.1 * e2, "n={n} {name}: auto {eauto} vs fmm2 {e2}");
+            if name.starts_with("rough") || name == "terraced" {
+                assert!(
+                    edc > 1.3 * e2,
+                    "n={n} {name}: the field should stress the correction"
+                );
+            }
+            if name == "paper" {
+                assert!(
+                    eauto <= 1.05 * edc,
+                    "n={n}: auto keeps the correction's accuracy"
+                );
+            }
+        }
+        if n == 256 {
+            let e = err("auto", &paper_trig(256, 1.0));
+            assert!(e < 5e-5, "0.005 % at the paper's grid: {e}");
+        }
+    }
+}

@@ -40,7 +40,7 @@ pub fn run() {
     let img = Renderer::new(&sys, CameraConfig::default()).render(&fields.theta_rad, 1);
     let fit = FitFile::load(std::path::Path::new("calib-data/calibration/fit.json")).unwrap();
     let cal = fit.calibration();
-    let solver = by_name(oneshot_brdf::solver::IMAGE_SOLVER).unwrap();
+    let solver = by_name(oneshot_brdf::solver::DEFAULT_SOLVER).unwrap();
     let (t_angle, am) = time_best(3, || angle_map(&img, &cal, &HueMapParams::default()));
     let pol = |_: usize, _: &[usize]| Polarity::Bump;
     let (t_height, hr) = time_best(3, || {

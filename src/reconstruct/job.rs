@@ -227,11 +227,7 @@ impl ReconstructJob {
 
     /// Runs the pipeline in memory.
     pub fn reconstruct(&self) -> Result<Reconstruction, ReconstructError> {
-        let name = match (self.solver.as_str(), &self.source) {
-            ("auto", Source::Image { .. }) => crate::solver::IMAGE_SOLVER,
-            ("auto", Source::AngleField { .. }) => crate::solver::EXACT_INPUT_SOLVER,
-            (n, _) => n,
-        };
+        let name = self.solver.as_str();
         let hook = self.solver_progress.as_ref().map(|h| h.0.clone());
         let solver = by_name_with_progress(name, hook).ok_or_else(|| {
             ReconstructError::Usage(format!(

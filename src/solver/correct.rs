@@ -212,14 +212,92 @@ pub fn rim_values(p: &Problem) -> Vec<(usize, f64)> {
     out
 }
 
+/// Cells within this many of a non-smooth cell are not corrected (the reach of the
+/// five-point central stencil).
+const GATE_REACH: isize = 2;
+
+/// How far a crease's second difference stands out of its neighbours' (see
+/// [`rough_cells`]).
+const KINK_RATIO: f64 = 4.0;
+
+/// The slope below which [`rough_cells`] measures defects and creases against this
+/// share of the problem's largest slope instead (near a rim or an apex, where f → 0).
+const SLOPE_FLOOR: f64 = 0.3;
+
+/// Smoothness gates of [`rough_cells`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gate {
+    /// Relative defect |G₂ − G_c| / f² above which a cell is not smooth.
+    pub defect: f64,
+    /// A crease: |Δ²u| over [`KINK_RATIO`] times the second differences two cells
+    /// either side plus this share of f·h.
+    pub curvature: f64,
+}
+
+/// The cells where the first march `u` says the field is not smooth, dilated by
+/// [`GATE_REACH`]: a relative defect |G₂ − G_c| / f² over `gate.defect` (the
+/// truncation error, O(h²) on a smooth field: ≤ 0.03 on the paper's surface at 256²;
+/// O(1) at steps and roughness), or a crease: a second difference along an axis that
+/// stands out of those two cells either side (a smooth field's u''·h² varies slowly;
+/// where the derivative jumps by J, at a crease, a ridge or an apex, it is J·h).
+/// f is floored at [`SLOPE_FLOOR`] of the largest slope.
+pub fn rough_cells(defect: &[f64], u: &[f64], p: &Problem, gate: Gate) -> Vec<bool> {
+    let f_max = p.slope.iter().copied().fold(0.0, f64::max);
+    let (nx, ny) = (p.nx as isize, p.ny as isize);
+    let at = |x: isize, y: isize| {
+        (x >= 0 && y >= 0 && x < nx && y < ny)
+            .then(|| u[(y * nx + x) as usize])
+            .filter(|v| v.is_finite())
+    };
+    // The second difference along an axis at (x, y), where its stencil is finite.
+    let d2 = |x: isize, y: isize, dx: isize, dy: isize| {
+        Some(at(x + dx, y + dy)? + at(x - dx, y - dy)? - 2.0 * at(x, y)?)
+    };
+    // A crease: a second difference that stands out of those two cells either side
+    // (smooth: about equal, as u'' h² varies slowly; a kink: J·h against u'' h²).
+    let kinked = |x: isize, y: isize, f: f64| {
+        [(1, 0), (0, 1)].into_iter().any(|(dx, dy)| {
+            let Some(c) = d2(x, y, dx, dy) else {
+                return false;
+            };
+            let side = [-2, 2]
+                .into_iter()
+                .filter_map(|t| d2(x + t * dx, y + t * dy, dx, dy))
+                .fold(0.0f64, |m, v| m.max(v.abs()));
+            c.abs() > KINK_RATIO * side + gate.curvature * f * p.spacing_um
+        })
+    };
+    let mut rough = vec![false; defect.len()];
+    for (k, d) in defect.iter().enumerate() {
+        if p.cells[k] != Cell::Unknown {
+            continue;
+        }
+        let f = p.slope[k].max(SLOPE_FLOOR * f_max);
+        let (x, y) = (k as isize % nx, k as isize / nx);
+        if d.abs() <= gate.defect * f * f && !kinked(x, y, f) {
+            continue;
+        }
+        for yy in (y - GATE_REACH).max(0)..=(y + GATE_REACH).min(ny - 1) {
+            for xx in (x - GATE_REACH).max(0)..=(x + GATE_REACH).min(nx - 1) {
+                rough[(yy * nx + xx) as usize] = true;
+            }
+        }
+    }
+    rough
+}
+
 /// Fast marching of order `base` (1 or 2; 2 by name) with sub-cell edge heights and
-/// `corrections` defect corrections towards [`central_slope_sq`] (module docs).
+/// `corrections` defect corrections towards [`central_slope_sq`] (module docs); with a
+/// `gate`, only where the field is smooth ([`rough_cells`] of the first march).
 #[derive(Debug, Clone, Copy)]
 pub struct DefectCorrected {
     /// Order of the marching solver (1 or 2).
     pub base: u8,
     /// Corrections after the first solve.
     pub corrections: usize,
+    /// Smoothness gate: cells over it (and their neighbours) are left to the plain
+    /// march; `None` corrects everywhere.
+    pub gate: Option<Gate>,
 }
 
 impl HeightSolver for DefectCorrected {
@@ -235,10 +313,20 @@ impl HeightSolver for DefectCorrected {
         let mut sol = fm.solve_fixed(p, &rim);
         let mut iterations = sol.report.iterations;
         let mut change = 0.0f64;
+        let mut rough: Option<Vec<bool>> = None;
         for _ in 0..self.corrections {
             let g_lo = discrete_slope_sq(&sol.height_um, p, self.base);
             let g_hi = central_slope_sq(&sol.height_um, p);
-            let defect: Vec<f64> = g_lo.iter().zip(&g_hi).map(|(a, b)| a - b).collect();
+            let mut defect: Vec<f64> = g_lo.iter().zip(&g_hi).map(|(a, b)| a - b).collect();
+            if let Some(gate) = self.gate {
+                let mask =
+                    rough.get_or_insert_with(|| rough_cells(&defect, &sol.height_um, p, gate));
+                for (d, r) in defect.iter_mut().zip(mask.iter()) {
+                    if *r {
+                        *d = 0.0;
+                    }
+                }
+            }
             let defect = smooth_defect(&defect, p);
             let slope: Vec<f64> = (0..p.slope.len())
                 .map(|k| {

@@ -21,9 +21,11 @@
 /// sequential loops either way, and the results are the same.
 pub(crate) const PAR_MIN_CELLS: usize = 1 << 20;
 
+pub mod auto;
 pub mod cases;
 pub mod correct;
 pub mod dnn;
+pub mod fields;
 pub mod fmm;
 pub mod fsm;
 pub mod heap;
@@ -198,6 +200,7 @@ pub fn by_name_with_progress(
         "msfm2" => fm(2, Stencil::Eight),
         "msfm3" => fm(3, Stencil::Eight),
         "fsm1" => Some(Box::new(fsm::FastSweeping::default())),
+        "auto" => Some(Box::new(auto::Auto::default())),
         n if n.starts_with("dnn") => {
             // `dnn` trains 20 000 iterations (the paper's count); `dnn:N` trains N;
             // `dnn-c2f[:N]` does 95 % of them on a grid about 64 cells across first.
@@ -236,6 +239,7 @@ pub fn by_name_with_progress(
             Some(Box::new(correct::DefectCorrected {
                 base: 2,
                 corrections: c,
+                gate: None,
             }))
         }
         _ => None,
@@ -243,20 +247,17 @@ pub fn by_name_with_progress(
 }
 
 /// Names accepted by [`by_name`].
-pub const SOLVER_NAMES: [&str; 10] = [
-    "fmm2dc1", "fmm2dc2", "fmm2dc3", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3", "fsm1",
+pub const SOLVER_NAMES: [&str; 11] = [
+    "auto", "fmm2dc1", "fmm2dc2", "fmm2dc3", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3",
+    "fsm1",
 ];
 
-/// The default solver name: `auto` picks, per input, the scheme the benchmark found best
-/// (BENCHMARKS.md): [`EXACT_INPUT_SOLVER`] for angle fields, [`IMAGE_SOLVER`] for camera
-/// images, where the defect correction is more accurate too but ~5× slower per
-/// feature than the end-to-end target allows.
+/// The default solver name: [`auto::Auto`] measures each problem's smoothness and
+/// takes the defect correction (`fmm2dc2`, the most accurate on smooth fields) where
+/// the field is smooth and the plain second-order march (`fmm2`) elsewhere (rough,
+/// kinked, terraced or noisy fields, camera images), so it is never measurably worse
+/// than `fmm2` (BENCHMARKS.md).
 pub const DEFAULT_SOLVER: &str = "auto";
-/// Most accurate on exact θ for its time: second-order marching with sub-cell edge
-/// heights and two defect corrections (a third gains 2 % for ~45 % more time).
-pub const EXACT_INPUT_SOLVER: &str = "fmm2dc2";
-/// Most accurate on noisy θ from images, and faster: second-order marching.
-pub const IMAGE_SOLVER: &str = "fmm2";
 
 #[cfg(test)]
 mod tests {
