@@ -61,6 +61,7 @@ fn main() {
         solver: "auto".into(),
         polarity: Polarity::Bump,
         dents: vec![],
+        references: vec![],
         inclination_only: false,
         flat_theta_deg: 0.0,
         max_memory_mib: 8192,

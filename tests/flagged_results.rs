@@ -258,3 +258,94 @@ fn a_tilted_plate_says_what_it_saw() {
     assert_eq!(o.status.code(), Some(2), "{e}");
     assert!(e.contains("dead zone") && e.contains("level"), "{e}");
 }
+
+/// A crater whose floor reaches the substrate, as an exact angle field: the eikonal
+/// answer cannot know the floor is low (it raises it), so the area inside the rim is
+/// flagged ambiguous; `--reference` at the floor decides it and the crater comes out.
+#[test]
+fn a_crater_is_flagged_ambiguous_until_its_floor_is_pinned() {
+    let dir = tempfile::tempdir().unwrap();
+    let (n, px, height) = (90usize, 5.0, 4.0);
+    let c = 44.5;
+    // h(r) = H (1 − u²)², u = (r − 20)/14 (pixels), between r = 6 and 34; 0 elsewhere.
+    let h = |r: f64| {
+        let u = (r - 20.0) / 14.0;
+        if u.abs() < 1.0 {
+            height * (1.0 - u * u).powi(2)
+        } else {
+            0.0
+        }
+    };
+    let dh = |r: f64| {
+        let u = (r - 20.0) / 14.0;
+        if u.abs() < 1.0 {
+            height * 4.0 * u * (1.0 - u * u) / (14.0 * px)
+        } else {
+            0.0
+        }
+    };
+    let mut text = String::new();
+    for j in 0..n {
+        let row: Vec<String> = (0..n)
+            .map(|i| {
+                let r = (i as f64 - c).hypot(j as f64 - c);
+                format!("{:.9}", 2.0 * dh(r).abs().atan().to_degrees())
+            })
+            .collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    let f = dir.path().join("crater.csv");
+    std::fs::write(&f, text).unwrap();
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "--angle-field",
+            f.to_str().unwrap(),
+            "--pixel-size",
+            "5um",
+            "-o",
+        ];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        ok(&reconstruct(&args));
+        summary(out)
+    };
+    let out = dir.path().join("free");
+    let s = run(&out, &[]);
+    let feat = &s["features"][0];
+    assert!(feat["ambiguous_area_px"].as_u64().unwrap() > 100, "{feat}");
+    assert!(s["ambiguous_px"].as_u64().unwrap() > 100);
+    let w = s["warnings"].to_string();
+    assert!(
+        w.contains("--reference") && w.contains("ambiguous.png"),
+        "{w}"
+    );
+    assert!(out.join("ambiguous.png").exists());
+
+    let out = dir.path().join("pinned");
+    let s = run(&out, &["--reference", "44,44"]);
+    let feat = &s["features"][0];
+    assert_eq!(feat["ambiguous_area_px"].as_u64(), Some(0), "{feat}");
+    assert!(
+        feat["pinned_px"].as_u64().unwrap() > 20,
+        "the flat floor is held"
+    );
+    assert!(
+        !s["warnings"].to_string().contains("ambiguous"),
+        "{}",
+        s["warnings"]
+    );
+    assert!(!out.join("ambiguous.png").exists());
+    let hm = read_f32_tiff(&out.join("height.tiff")).unwrap();
+    let mut worst: f64 = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            let r = (i as f64 - c).hypot(j as f64 - c);
+            worst = worst.max((*hm.get(i, j) as f64 - h(r)).abs());
+        }
+    }
+    assert!(
+        worst < 0.03 * height,
+        "pinned crater off by {worst} µm of {height}"
+    );
+}

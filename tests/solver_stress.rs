@@ -144,6 +144,7 @@ fn masked_pixels_stay_nan_and_never_spread() {
                     solver: s.as_ref(),
                     polarity: &pol,
                     margin_px: 2,
+                    pins: &[],
                 },
             )
             .unwrap();

@@ -4,9 +4,9 @@
 //! `solver::fields`), or the exact solution where one exists (paper, cone). Prints a
 //! markdown table and writes `bench/auto.csv`.
 
+use oneshot_brdf::solver::by_name;
 use oneshot_brdf::solver::cases::{Case, NoisePattern, cone, paper_trig};
 use oneshot_brdf::solver::fields::{Field, refined_reference, stress_fields};
-use oneshot_brdf::solver::by_name;
 
 const SOLVERS: [&str; 3] = ["fmm2", "fmm2dc2", "auto"];
 

@@ -51,6 +51,7 @@ pub fn run() {
                 solver: solver.as_ref(),
                 polarity: &pol,
                 margin_px: 2,
+                pins: &[],
             },
         )
         .unwrap()

@@ -173,6 +173,7 @@ fn masked(c: &Case, frac: f64, solver: &str) -> (f64, usize) {
             solver: s.as_ref(),
             polarity: &pol,
             margin_px: 2,
+            pins: &[],
         },
     )
     .unwrap();

@@ -3,7 +3,7 @@
 
 use clap::Parser;
 use oneshot_brdf::reconstruct::batch::{BatchOptions, BatchReport, expand_inputs, run_batch};
-use oneshot_brdf::reconstruct::height::Polarity;
+use oneshot_brdf::reconstruct::height::{Pin, Polarity};
 use oneshot_brdf::reconstruct::input::parse_pixel_size_um;
 use oneshot_brdf::reconstruct::job::{AngleKind, AngleUnit, ProgressHook, ReconstructJob, Source};
 use oneshot_brdf::system::SystemDefinition;
@@ -104,6 +104,13 @@ struct Args {
     /// A pixel X,Y inside a feature whose polarity is the opposite (repeatable).
     #[arg(long, value_name = "X,Y")]
     dent: Vec<String>,
+    /// A pixel X,Y known to stand at H_UM µm above the level reference (default 0:
+    /// e.g. a crater floor that reaches the substrate), repeatable. Decides what one
+    /// image cannot: which way the surface turns where its slope vanishes inside a
+    /// feature (summary.json's ambiguous_area_px, ambiguous.png). On a flat pixel it
+    /// holds the whole flat patch around it.
+    #[arg(long, value_name = "X,Y[,H_UM]")]
+    reference: Vec<String>,
     /// Only the inclination map: skip the height solve.
     #[arg(long)]
     inclination_only: bool,
@@ -154,6 +161,30 @@ fn parse_xy(s: &str) -> Result<[usize; 2], String> {
         (Ok(x), Ok(y)) => Ok([x, y]),
         _ => Err(format!("--dent {s:?}: expected X,Y in whole pixels")),
     }
+}
+
+fn parse_reference(s: &str) -> Result<Pin, String> {
+    let bad = || format!("--reference {s:?}: expected X,Y or X,Y,H_UM (pixels, µm)");
+    let f: Vec<&str> = s.split(',').map(str::trim).collect();
+    if !(2..=3).contains(&f.len()) {
+        return Err(bad());
+    }
+    let (x, y) = (
+        f[0].parse().map_err(|_| bad())?,
+        f[1].parse().map_err(|_| bad())?,
+    );
+    let height_um: f64 = match f.get(2) {
+        Some(h) => h
+            .trim_end_matches("um")
+            .trim_end_matches("µm")
+            .parse()
+            .map_err(|_| bad())?,
+        None => 0.0,
+    };
+    if !height_um.is_finite() {
+        return Err(bad());
+    }
+    Ok(Pin { x, y, height_um })
 }
 
 fn parse_line(s: &str) -> Result<[f64; 4], String> {
@@ -235,6 +266,11 @@ fn run(a: &Args, cancel: &AtomicBool) -> Result<Outcome, Failure> {
             PolarityArg::Dent => Polarity::Dent,
         },
         dents,
+        references: a
+            .reference
+            .iter()
+            .map(|s| parse_reference(s))
+            .collect::<Result<Vec<_>, _>>()?,
         inclination_only: a.inclination_only,
         flat_theta_deg: a.flat_theta_deg,
         max_memory_mib: a.max_memory_mib,

@@ -7,12 +7,19 @@
 //! grows with the features' area, not the frame's. Invalid pixels inside a feature get
 //! θ filled smoothly (iterated neighbour means) before solving and NaN heights after.
 //! Eq. (5) cannot tell a bump from a dent: each feature's polarity is chosen by the
-//! caller. Heights µm, angles degrees.
+//! caller, and where a feature's slope vanishes inside it (a pit, a saddle, an enclosed
+//! flat) the surface is not decided either: [`ambiguity`] measures the area that
+//! depends on it, and a [`Pin`] (a height the user knows, e.g. a crater floor on the
+//! substrate) decides it. Heights µm, angles degrees.
 
 use crate::grid::Grid;
+use crate::reconstruct::ambiguity;
+pub use crate::reconstruct::pins::Pin;
+use crate::reconstruct::pins::{PatchGeom, PinTarget, apply_pins};
 use crate::reconstruct::regions::{
     box_mask, box_pixels, clusters8_par, flood_from_outside, grown, neighbours4, on_frame, patch4,
 };
+use crate::solver::fmm::{FastMarching, Stencil};
 use crate::solver::{Cell, HeightSolver, Problem, SolveReport, SolverError};
 use rayon::prelude::*;
 
@@ -57,6 +64,13 @@ pub struct FeatureSummary {
     /// The peak and volume are lower bounds (slopes beyond the range were solved at the
     /// top of the range).
     pub peak_is_lower_bound: bool,
+    /// Places inside the feature where the slope vanishes and the surface may turn
+    /// (pits, saddles, flats, second summits) that no pin decides.
+    pub ambiguous_regions: usize,
+    /// Pixels whose height depends on those places' choice (`ambiguous.png`).
+    pub ambiguous_area_px: usize,
+    /// Pixels held at a height given by `--reference`.
+    pub pinned_px: usize,
     /// ISO 25178-2 height parameters over the bounding box (filled in by the job).
     pub iso: Option<crate::metrology::iso::IsoHeight>,
     /// The solver's report.
@@ -77,6 +91,8 @@ pub struct HeightResult {
     pub background_tilt_deg: Option<f64>,
     /// Feature label per pixel (0: background), row-major.
     pub label: Vec<u32>,
+    /// Frame indices of the ambiguous pixels of every feature.
+    pub ambiguous: Vec<usize>,
 }
 
 /// Why heights could not be computed.
@@ -93,6 +109,9 @@ pub enum HeightError {
     /// The solver failed.
     #[error("solver: {0}")]
     Solver(#[from] SolverError),
+    /// A pinned height the feature's polarity cannot reach.
+    #[error(transparent)]
+    Pin(#[from] crate::reconstruct::pins::PinError),
 }
 
 /// Settings of the height stage.
@@ -105,6 +124,8 @@ pub struct HeightParams<'a> {
     pub polarity: &'a (dyn Fn(usize, &[usize]) -> Polarity + Sync),
     /// Margin around each feature's bounding box, pixels.
     pub margin_px: usize,
+    /// Heights the user knows.
+    pub pins: &'a [Pin],
 }
 
 /// Splits the frame into the level background and the features, visiting only the
@@ -273,6 +294,7 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
     let plateaus = nested_on(&comps, &bg, &label, theta_deg, p.flat_theta_deg);
     let mut height = Grid::filled(nx, ny, pix_um, 0.0f64);
     let mut summaries: Vec<Option<FeatureSummary>> = vec![None; comps.len()];
+    let mut ambiguous = Vec::new();
     // Features with a reference of their own first (in parallel); then, level by level,
     // the features standing on a plateau enclosed by a solved one, from that plateau.
     // Any left standing on nothing solved (cannot happen with a level border) are
@@ -309,10 +331,11 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
             })
             .collect();
         for (&i, r) in ready.iter().zip(results) {
-            let (vals, summary) = r?;
+            let (vals, unsure, summary) = r?;
             for (k, v) in vals {
                 height.data_mut()[k] = v;
             }
+            ambiguous.extend(unsure);
             summaries[i] = Some(summary);
         }
     }
@@ -324,11 +347,13 @@ pub fn heights(theta_deg: &Grid<f64>, p: &HeightParams) -> Result<HeightResult, 
         background_px,
         background_tilt_deg,
         label,
+        ambiguous,
     })
 }
 
-/// Heights of one feature's pixels (frame index, µm) and its summary.
-type FeatureOut = (Vec<(usize, f64)>, FeatureSummary);
+/// Heights of one feature's pixels (frame index, µm), its ambiguous pixels (frame
+/// indices) and its summary.
+type FeatureOut = (Vec<(usize, f64)>, Vec<usize>, FeatureSummary);
 
 /// For each feature with no level background next to it, the enclosing feature whose
 /// flat plateau it stands on (a particle on a crater's floor, a bump on a mesa) and the
@@ -428,6 +453,24 @@ fn solve_feature(
         }
     }
     let filled_px = fill_invalid(&mut slope, &valid, &cells, w, h);
+    let pol = (p.polarity)(id, pix);
+    let sign = if pol == Polarity::Dent { -1.0 } else { 1.0 };
+    let base_um = base.map_or(0.0, |b| b.1);
+    let flat_slope = (p.flat_theta_deg.max(0.0).to_radians() / 2.0).tan();
+    let patch = PatchGeom {
+        x0: cx0,
+        y0: cy0,
+        w,
+        h,
+    };
+    let target = PinTarget {
+        id,
+        polarity: pol,
+        base_um,
+    };
+    let (fixed, pinned) = apply_pins(
+        p.pins, &target, label, nx, &patch, flat_slope, &slope, &mut cells,
+    )?;
     let prob = Problem {
         nx: w,
         ny: h,
@@ -435,9 +478,22 @@ fn solve_feature(
         slope: &slope,
         cells: &cells,
     };
-    let sol = p.solver.solve(&prob)?;
-    let pol = (p.polarity)(id, pix);
-    let sign = if pol == Polarity::Dent { -1.0 } else { 1.0 };
+    let fm2 = FastMarching::new(2, Stencil::Four);
+    let solve = |q: &Problem| -> Result<crate::solver::Solution, SolverError> {
+        if fixed.is_empty() {
+            p.solver.solve(q)
+        } else {
+            fm2.solve_with_heights(q, &fixed)
+        }
+    };
+    let sol = solve(&prob)?;
+    let heights_of = |q: &Problem| Ok(solve(q)?.height_um);
+    let unsure = ambiguity::analyse(&prob, &sol.height_um, flat_slope, &pinned, &heights_of)?;
+    let unsure_px: Vec<usize> = unsure
+        .cells
+        .iter()
+        .map(|&c| (cy0 + c / w) * nx + cx0 + c % w)
+        .collect();
     let area_um2 = theta.pixel_um() * theta.pixel_um();
     let (mut peak, mut peak_px, mut vol, mut max_alpha) = (0.0f64, [x0, y0], 0.0, 0.0f64);
     let (mut edge_sum, mut edge_n) = (0.0, 0usize);
@@ -447,7 +503,7 @@ fn solve_feature(
         let c = (y - cy0) * w + (x - cx0);
         let hv = sol.height_um[c];
         let v = if valid[c] && hv.is_finite() {
-            base.map_or(0.0, |b| b.1) + sign * hv
+            base_um + sign * hv
         } else {
             f64::NAN
         };
@@ -500,10 +556,13 @@ fn solve_feature(
         invalid_px: filled_px,
         over_range_px: 0,
         peak_is_lower_bound: false,
+        ambiguous_regions: unsure.regions,
+        ambiguous_area_px: unsure_px.len(),
+        pinned_px: pinned.iter().filter(|b| **b).count(),
         iso: None,
         solve: sol.report,
     };
-    Ok((out, summary))
+    Ok((out, unsure_px, summary))
 }
 
 /// Fills invalid unknown cells with the mean of their filled neighbours, iterated until
@@ -579,6 +638,7 @@ mod tests {
                 solver: s.as_ref(),
                 polarity: &|_, _| Polarity::Bump,
                 margin_px: 2,
+                pins: &[],
             },
         )
     }

@@ -8,11 +8,14 @@ use crate::imageio::{ImageIoError, read_rgb};
 use crate::imageio::{PixelSizeSource, read_pixel_size};
 use crate::outdir::OutDirError;
 use crate::reconstruct::height::{
-    FeatureSummary, HeightError, HeightParams, HeightResult, Polarity, heights,
+    FeatureSummary, HeightError, HeightParams, HeightResult, Pin, Polarity, heights,
 };
 use crate::reconstruct::huemap::{HueMapParams, Invalid, angle_map};
 use crate::reconstruct::input::{InputError, read_field};
 use crate::reconstruct::validity::{INVALID_WARN_SHARE, over_range};
+
+/// Share of a feature's pixels that may be ambiguous before it gets a warning.
+pub const AMBIGUOUS_WARN_SHARE: f64 = 0.05;
 use crate::solver::by_name_with_progress;
 use crate::system::SystemDefinition;
 use std::path::{Path, PathBuf};
@@ -76,6 +79,9 @@ pub struct ReconstructJob {
     pub polarity: Polarity,
     /// Pixels `[x, y]` inside features that are dents.
     pub dents: Vec<[usize; 2]>,
+    /// Heights the user knows (`--reference X,Y[,H_UM]`), deciding what one image
+    /// cannot (a crater floor on the substrate).
+    pub references: Vec<Pin>,
     /// Only the inclination map.
     pub inclination_only: bool,
     /// θ at or below which an angle-field pixel is flat, degrees (images: the dead zone).
@@ -183,6 +189,8 @@ pub struct ReconstructReport {
     pub invalid_share: f64,
     /// Of the invalid pixels, those whose slope is beyond the calibrated range.
     pub over_range_px: usize,
+    /// Pixels whose height one image cannot decide (see `ambiguous.png`).
+    pub ambiguous_px: usize,
     /// Warnings.
     pub warnings: Vec<String>,
     /// Files written.
@@ -196,6 +204,8 @@ pub struct Reconstruction {
     pub alpha_deg: Grid<f64>,
     /// Height, µm (NaN invalid); `None` when only the inclination was asked.
     pub height_um: Option<Grid<f64>>,
+    /// Frame indices (row-major) of the pixels whose height one image cannot decide.
+    pub ambiguous: Vec<usize>,
     /// The report.
     pub report: ReconstructReport,
 }
@@ -296,7 +306,9 @@ impl ReconstructJob {
         }
         let mut features = Vec::new();
         let mut height = None;
+        let mut ambiguous = Vec::new();
         if !self.inclination_only {
+            self.check_references(&a.theta_deg)?;
             let t2 = Instant::now();
             let r = self.solve_heights(&a, solver.as_ref())?;
             t.height_s = t2.elapsed().as_secs_f64();
@@ -318,7 +330,16 @@ impl ReconstructJob {
                     ));
                 }
             }
+            for p in &self.references {
+                if r.label[p.y * nx + p.x] == 0 {
+                    warnings.push(format!(
+                        "--reference {},{} lies on the level background, which is h = 0 by definition: not used",
+                        p.x, p.y
+                    ));
+                }
+            }
             features = r.features;
+            ambiguous = r.ambiguous;
             let mut h = r.height_um;
             feature_flags(&mut features, &r.label, &a, &mut h, &mut warnings);
             height = Some(h);
@@ -350,12 +371,14 @@ impl ReconstructJob {
             invalid_px: a.invalid_px,
             invalid_share,
             over_range_px,
+            ambiguous_px: ambiguous.len(),
             warnings,
             files: Vec::new(),
         };
         Ok(Reconstruction {
             alpha_deg,
             height_um: height,
+            ambiguous,
             report,
         })
     }
@@ -523,12 +546,27 @@ impl ReconstructJob {
                 solver,
                 polarity: &polarity,
                 margin_px: 2,
+                pins: &self.references,
             },
         )
         .map_err(|e| match e {
             HeightError::NoBackground { .. } => ReconstructError::Usage(no_level_message(a)),
             e => e.into(),
         })
+    }
+
+    /// Refuses a `--reference` outside the frame or with a height that is not finite.
+    fn check_references(&self, theta: &Grid<f64>) -> Result<(), ReconstructError> {
+        let (nx, ny) = (theta.nx(), theta.ny());
+        for r in &self.references {
+            let at = format!("--reference {},{},{}", r.x, r.y, r.height_um);
+            if r.x >= nx || r.y >= ny || !r.height_um.is_finite() {
+                return Err(ReconstructError::Usage(format!(
+                    "{at}: outside the {nx}×{ny} frame, or not a finite height"
+                )));
+            }
+        }
+        Ok(())
     }
 
     fn check_memory(&self, path: &Path) -> Result<(), ReconstructError> {
@@ -607,6 +645,15 @@ fn feature_flags(
             warnings.push(format!(
                 "feature {}: {invalid} of its {area} pixels have no valid angle and were filled from their neighbours before solving",
                 f.label
+            ));
+        }
+        if (f.ambiguous_area_px as f64) > AMBIGUOUS_WARN_SHARE * area as f64 {
+            warnings.push(format!(
+                "feature {}: {} of its {area} pixels ({:.0} %) depend on {} place(s) inside it where the slope vanishes (a pit, saddle, flat or second summit): one image cannot tell which way the surface turns there, and the heights shown are the highest surface with these slopes (ambiguous.png); pin a known height with --reference X,Y[,H_UM] or mark a dent with --dent X,Y",
+                f.label,
+                f.ambiguous_area_px,
+                100.0 * f.ambiguous_area_px as f64 / area.max(1) as f64,
+                f.ambiguous_regions
             ));
         }
     }

@@ -4,19 +4,24 @@
 //! * [`input`] – angle fields (TIFF, CSV, `.npy`) and pixel sizes with units.
 //! * [`huemap`] – image → θ through the calibration, with spatial hue unwrapping.
 //! * [`validity`] – over-range and invalid pixels, and what they mean for heights.
+//! * [`ambiguity`] – where one image cannot decide the surface, and how much depends
+//!   on it.
 //! * [`height`] – θ → height, per feature, on the flat reference.
+//! * [`pins`] – heights the user knows, applied to a feature.
 //! * [`job`] – the whole pipeline in memory ([`job::Reconstruction`]), with per-stage
 //!   timings and the warnings a result needs.
 //! * [`output`] – float TIFFs, colour maps with a scale bar, PLY mesh.
 //! * [`save`] – a reconstruction into its output folder, each file whole.
 //! * [`batch`] – many images into one folder each and `summary.csv`.
 
+pub mod ambiguity;
 pub mod batch;
 pub mod height;
 pub mod huemap;
 pub mod input;
 pub mod job;
 pub mod output;
+pub mod pins;
 pub mod regions;
 pub mod save;
 pub mod validity;

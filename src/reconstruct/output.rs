@@ -130,6 +130,30 @@ pub fn write_colour_map(path: &Path, g: &Grid<f64>) -> Result<(), ImageIoError> 
         })
 }
 
+/// Writes a mask over the height map as an 8-bit grey PNG the size of `g`: the listed
+/// pixels (frame indices) white, valid heights dark grey, invalid ones black.
+pub fn write_mask(path: &Path, g: &Grid<f64>, marked: &[usize]) -> Result<(), ImageIoError> {
+    let (nx, ny) = (g.nx(), g.ny());
+    let mut buf: Vec<u8> = g
+        .data()
+        .iter()
+        .map(|v| if v.is_finite() { 48 } else { 0 })
+        .collect();
+    for &k in marked {
+        if let Some(b) = buf.get_mut(k) {
+            *b = 255;
+        }
+    }
+    let err = |msg: String| ImageIoError::Format {
+        path: path.display().to_string(),
+        msg,
+    };
+    image::GrayImage::from_raw(nx as u32, ny as u32, buf)
+        .ok_or_else(|| err("size".into()))?
+        .save(path)
+        .map_err(|e| err(e.to_string()))
+}
+
 /// Writes a binary little-endian PLY mesh of the height map (x, y, z in µm), subsampled
 /// to at most about `max_vertices`; triangles only between valid samples.
 pub fn write_ply(path: &Path, h: &Grid<f64>, max_vertices: usize) -> std::io::Result<()> {

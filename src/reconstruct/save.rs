@@ -1,6 +1,7 @@
 //! Writes a [`Reconstruction`] into its output folder, one writer per format, each file
 //! whole or not at all ([`crate::outdir`]): `inclination.tiff/.png`, and with heights
-//! `height.gsf`, `height.x3p`, `profile.csv/.svg`, `height.tiff/.png`, `surface.ply`;
+//! `height.gsf`, `height.x3p`, `profile.csv/.svg`, `height.tiff/.png`, `surface.ply`,
+//! and `ambiguous.png` where some heights one image cannot decide;
 //! `summary.json` last, so a folder with a summary holds a complete result. The folder
 //! is claimed first: a folder of somebody else's is refused unless `force`, and files
 //! of an earlier run that this one does not rewrite are removed.
@@ -8,7 +9,7 @@
 use crate::metrology::{export, profile};
 use crate::outdir::OutDir;
 use crate::reconstruct::job::{ReconstructError, ReconstructJob, Reconstruction};
-use crate::reconstruct::output::{write_colour_map, write_field, write_ply};
+use crate::reconstruct::output::{write_colour_map, write_field, write_mask, write_ply};
 use std::time::Instant;
 
 /// The tool name recorded in the folder's manifest.
@@ -54,6 +55,10 @@ pub fn save(job: &ReconstructJob, rec: &mut Reconstruction) -> Result<(), Recons
             let r = out.commit("profile.svg", |p| {
                 profile::write_profile_svg(p, &samples, &label)
             });
+            files.push(r?);
+        }
+        if !rec.ambiguous.is_empty() {
+            let r = out.commit("ambiguous.png", |p| write_mask(p, h, &rec.ambiguous));
             files.push(r?);
         }
         files.push(out.commit("height.tiff", |p| write_field(p, h))?);

@@ -222,6 +222,28 @@ impl HeightSolver for FastMarching {
 }
 
 impl FastMarching {
+    /// Solves `p` with some unknown cells' heights given (`(cell index, height µm)`,
+    /// e.g. a height the user knows), on the specialised march: orders 1–2 on
+    /// [`Stencil::Four`] only (other settings use second order, four neighbours).
+    pub fn solve_with_heights(
+        &self,
+        p: &Problem,
+        fixed: &[(usize, f64)],
+    ) -> Result<Solution, SolverError> {
+        p.validate()?;
+        let fm = if self.stencil == Stencil::Four && self.order <= 2 {
+            *self
+        } else {
+            FastMarching::new(2, Stencil::Four)
+        };
+        let fixed: Vec<(usize, f64)> = fixed
+            .iter()
+            .copied()
+            .filter(|&(k, v)| p.cells.get(k) == Some(&Cell::Unknown) && v.is_finite())
+            .collect();
+        Ok(fm.solve_fixed(p, &fixed))
+    }
+
     /// The specialised march (orders 1–2, [`Stencil::Four`]) of a problem the caller has
     /// validated, with some unknown cells' heights given (`(cell index, height µm)`,
     /// kept as they are: see [`super::correct::rim_values`]).
