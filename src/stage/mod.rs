@@ -2,7 +2,9 @@
 //! `serialport`, and the [`driver::Stage`] driver on top of the pure protocol codec.
 
 pub mod driver;
+pub mod error;
 pub mod transport;
 
-pub use driver::{Stage, StageConfig, StageError};
+pub use driver::{Stage, StageConfig};
+pub use error::StageError;
 pub use transport::{SerialTransport, Transport};
