@@ -376,7 +376,9 @@ impl Firmware {
                     self.params.max_accel
                 };
                 if *v > max {
-                    Some(Reason::BadArg)
+                    // Well formed but beyond what this stage can do (BADARG is for
+                    // malformed arguments, decided before the axis is looked at).
+                    Some(Reason::Range)
                 } else {
                     for &k in &idx {
                         if speed {
@@ -432,6 +434,9 @@ impl Firmware {
         }
         for &k in idx {
             let a = &mut self.axes[k];
+            // The reference is dropped when the search starts (`NH` until `HOMED`), so
+            // a host that finds an axis busy and not homed knows it is homing.
+            a.homed = false;
             // The reference switch sits where the true tilt is 0.
             let to = a.pos - (a.load + a.noise + a.offset);
             a.motion = Some(Motion {

@@ -157,7 +157,7 @@ pub(crate) fn hint(reason: Reason) -> &'static str {
         }
         Reason::BadCrc => "the line is noisy: check the cable",
         Reason::BadAxis => "the stage has fewer axes: check --axis",
-        Reason::Range => "target beyond the travel limits",
+        Reason::Range => "beyond the stage's limits (travel, or its most speed or acceleration)",
         Reason::Busy => "the axis is still moving",
         Reason::NoHome => "home the axis first",
         Reason::Fault => "a fault is active: clear its cause and send `clear`",
