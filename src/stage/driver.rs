@@ -494,7 +494,8 @@ impl<T: Transport> Stage<T> {
                         });
                     }
                     None if st.homed => return Ok(st),
-                    None => {}
+                    // `home` drops the reference until it is found again.
+                    None => return Err(StageError::HomingStopped { axis }),
                 }
             }
             if start.elapsed() > budget {
@@ -519,7 +520,20 @@ impl<T: Transport> Stage<T> {
             .map_or(0, |l| l.1 - l.0);
         let budget = self.move_budget(&st, travel) + Duration::from_secs(2);
         let r = self.transact(axis, Command::Home)?;
-        if r.rejected != Some(Reason::Busy) {
+        if r.rejected == Some(Reason::Busy) {
+            // Busy and not homed can only be a homing (`home` drops the reference when
+            // it starts): an attempt whose reply was lost. Anything else is a move
+            // still running or settling: let it end, then home.
+            let now = self.state(axis)?;
+            let homing = now.busy && !now.homed;
+            if !homing {
+                if now.busy {
+                    self.wait_settled(axis, Some(now.target), budget)?;
+                }
+                let r = self.transact(axis, Command::Home)?;
+                self.check(axis, &Command::Home, &r)?;
+            }
+        } else {
             self.check(axis, &Command::Home, &r)?;
         }
         self.wait_settled(axis, None, budget)?;

@@ -130,6 +130,14 @@ pub enum StageError {
         /// Upper limit.
         hi: f64,
     },
+    /// A homing ended without a reference.
+    #[error(
+        "axis {axis} came to rest before it found its reference (stopped or disabled while homing): home it again"
+    )]
+    HomingStopped {
+        /// Axis.
+        axis: u8,
+    },
     /// The stage stopped somewhere else than asked.
     #[error("axis {axis} stopped at {pos} µsteps instead of {target}: was it stopped by hand?")]
     Misplaced {

@@ -2,6 +2,8 @@
 //! `serialport`, and the [`driver::Stage`] driver on top of the pure protocol codec.
 
 pub mod driver;
+#[cfg(test)]
+mod driver_tests;
 pub mod error;
 pub mod transport;
 
