@@ -9,7 +9,8 @@
 //! `BLESS=1 cargo test --test protocol_transcripts` rewrites the `<` lines from the
 //! simulator; review the diff against PROTOCOL.md before committing it.
 
-use oneshot_brdf::protocol::codec::{decode_device, decode_request};
+use oneshot_brdf::protocol::codec::{DeviceMessage, decode_device, decode_request};
+use oneshot_brdf::protocol::grammar::decode_device_strict;
 use oneshot_brdf::sim::firmware::{Firmware, MotionFaults, StageParams};
 use std::path::{Path, PathBuf};
 
@@ -108,6 +109,30 @@ fn transcripts_decode_with_the_codec() {
     assert!(replies > 50, "{replies}");
 }
 
+/// Every device line passes the host's grammar check (PROTOCOL.md, "Reply grammar"):
+/// alerts alone, each reply against the request it answers (the last `>` line).
+#[test]
+fn every_transcript_line_passes_the_host_grammar_check() {
+    let mut checked = 0;
+    for p in transcripts() {
+        let mut request = None;
+        for line in std::fs::read_to_string(&p).unwrap().lines() {
+            if let Some(req) = line.strip_prefix("> ") {
+                request = decode_request(req.as_bytes()).ok();
+            } else if let Some(dev) = line.strip_prefix("< ") {
+                let m = decode_device_strict(dev.as_bytes())
+                    .unwrap_or_else(|e| panic!("{}: {dev}: {e}", p.display()));
+                if let (DeviceMessage::Reply(r), Some(req)) = (&m, &request) {
+                    r.check_grammar(req.axis, &req.command)
+                        .unwrap_or_else(|e| panic!("{}: {dev}: {e}", p.display()));
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 50, "{checked}");
+}
+
 #[test]
 fn transcripts_cover_every_command_and_every_reason() {
     let all: String = transcripts()
@@ -164,8 +189,8 @@ fn every_example_in_the_spec_decodes() {
     let mut n = 0;
     for line in spec.lines() {
         if let Some(dev) = line.strip_prefix("← ") {
-            let m =
-                decode_device(dev.as_bytes()).unwrap_or_else(|e| panic!("spec example {dev}: {e}"));
+            let m = decode_device_strict(dev.as_bytes())
+                .unwrap_or_else(|e| panic!("spec example {dev}: {e}"));
             assert_eq!(m.to_line().trim_end(), dev);
             n += 1;
         }

@@ -49,7 +49,9 @@ pub enum Command {
 }
 
 impl Command {
-    /// Whether repeating the command has the same effect as sending it once.
+    /// Whether repeating the command has the same effect as sending it once, so that a
+    /// host may resend it when the reply is lost: everything but `move rel` (`estop`
+    /// included: a second one only latches `ES` again).
     pub fn is_idempotent(&self) -> bool {
         !matches!(self, Command::MoveRel(_))
     }
@@ -306,6 +308,10 @@ pub enum DecodeError {
     /// Bad argument (device side).
     #[error("bad argument")]
     BadArgument,
+    /// The line decodes but breaks the reply grammar (host side,
+    /// [`crate::protocol::grammar`]): a corruption the LRC missed.
+    #[error("reply grammar: {0}")]
+    Grammar(&'static str),
 }
 
 /// LRC of a message body: two's complement of the byte sum, modulo 256.

@@ -1,9 +1,14 @@
 //! The host-side `Stage` driver: handshake, homing, moves to an angle with backlash
 //! compensation, retries, and recovery from a re-enumerated USB adapter.
 //!
-//! Every request carries a fresh message id and an LRC; replies with another id are
-//! stale and dropped, alerts are counted but never taken for replies. Idempotent
-//! commands are retried after a timeout, a corrupted line or a `BADCRC` rejection.
+//! Every request, and every retry of it, carries a fresh message id and an LRC; replies
+//! with another id are stale and dropped, alerts are counted but never taken for
+//! replies. Every line is checked against the reply grammar after its LRC
+//! ([`crate::protocol::grammar`]); a line that fails either is corrupt. Idempotent
+//! commands (all but `move rel`; `estop` included) are retried after a timeout, a
+//! corrupt line or a `BADCRC` rejection. A `home` or `move abs` answered `BUSY` is
+//! checked with `state`: a homing or the same move under way is an earlier attempt
+//! that was executed.
 //! Moves always approach the target from below (a pre-move to `target − overshoot`
 //! when coming from above), so the gear backlash is taken up the same way every time.
 //! End of file or an I/O error on the port triggers a reopen, a new handshake and a
@@ -12,8 +17,8 @@
 
 use crate::protocol::codec::{
     Command, DeviceMessage, Flags, PROTOCOL_VERSION, Reason, Reply, Request, data_value,
-    decode_device,
 };
+use crate::protocol::grammar::decode_device_strict;
 pub use crate::stage::error::StageError;
 use crate::stage::error::{fault_hint, hint};
 use crate::stage::transport::Transport;
@@ -82,7 +87,7 @@ pub struct DriverStats {
     pub retries: u64,
     /// Replies not received in time.
     pub timeouts: u64,
-    /// Lines that failed their LRC or did not parse, plus `BADCRC` rejections.
+    /// Lines that failed their LRC or the reply grammar, plus `BADCRC` rejections.
     pub corrupt_lines: u64,
     /// Replies with a stale id.
     pub stale_replies: u64,
@@ -263,7 +268,9 @@ impl<T: Transport> Stage<T> {
         }
     }
 
-    fn await_reply(&mut self, id: u16) -> Wait {
+    /// Waits for the reply to `req`. A line that fails its LRC or the grammar
+    /// (PROTOCOL.md, "Reply grammar") is corrupt: the wait ends so the caller can retry.
+    fn await_reply(&mut self, req: &Request) -> Wait {
         let deadline = Instant::now() + self.cfg.reply_timeout;
         loop {
             let line = match self.read_line(deadline) {
@@ -271,8 +278,15 @@ impl<T: Transport> Stage<T> {
                 Ok(None) => return Wait::Timeout,
                 Err(()) => return Wait::Gone,
             };
-            match decode_device(&line) {
-                Ok(DeviceMessage::Reply(r)) if r.id == Some(id) => return Wait::Reply(r),
+            let checked = decode_device_strict(&line).and_then(|m| match m {
+                DeviceMessage::Reply(r) if r.id == req.id => {
+                    r.check_grammar(req.axis, &req.command)?;
+                    Ok(DeviceMessage::Reply(r))
+                }
+                other => Ok(other),
+            });
+            match checked {
+                Ok(DeviceMessage::Reply(r)) if r.id == req.id => return Wait::Reply(r),
                 Ok(DeviceMessage::Reply(_)) => self.stats.stale_replies += 1,
                 Ok(DeviceMessage::Alert(_)) => self.stats.alerts += 1,
                 Err(_) => {
@@ -315,7 +329,7 @@ impl<T: Transport> Stage<T> {
                 self.reconnect()?;
                 continue;
             }
-            match self.await_reply(id) {
+            match self.await_reply(&req) {
                 Wait::Reply(r) if r.rejected == Some(Reason::BadCrc) => {
                     self.stats.corrupt_lines += 1
                 }

@@ -1,8 +1,8 @@
 //! The driver against the simulated firmware through an in-memory transport whose
-//! replies a test can drop or garble: the retry of `estop`, and `home` answered
-//! `BUSY`.
+//! replies a test can drop or garble: the reply grammar check, the retry of `estop`,
+//! and `home` answered `BUSY`.
 
-use crate::protocol::codec::{Command, Flags, Reason};
+use crate::protocol::codec::{Command, Flags, Reason, lrc};
 use crate::sim::firmware::{Firmware, MotionFaults, StageParams};
 use crate::stage::transport::Transport;
 use crate::stage::{Stage, StageConfig, StageError};
@@ -83,6 +83,16 @@ fn stage(hook: Hook) -> Stage<SimTransport> {
     Stage::connect(t, cfg).unwrap()
 }
 
+/// The reply line with `from` replaced by `to` and its LRC recomputed.
+fn regarble(line: &str, from: &str, to: &str) -> String {
+    let body = line.trim_end()[1..]
+        .rsplit_once(':')
+        .unwrap()
+        .0
+        .replacen(from, to, 1);
+    format!("@{body}:{:02X}\n", lrc(body.as_bytes()))
+}
+
 /// Passes every reply, except that the `nth` (0-based) reply to a request containing
 /// `cmd` goes through `edit`.
 fn on_nth(cmd: &'static str, nth: usize, edit: fn(String) -> Option<String>) -> Hook {
@@ -94,6 +104,29 @@ fn on_nth(cmd: &'static str, nth: usize, edit: fn(String) -> Option<String>) -> 
         k += 1;
         if k == nth + 1 { edit(line) } else { Some(line) }
     })
+}
+
+#[test]
+fn a_reply_that_passes_the_lrc_but_breaks_the_grammar_is_retried() {
+    // Before homing `state` says homed=0 with NH; without NH the reply contradicts
+    // itself, though its LRC matches and it decodes.
+    let mut s = stage(on_nth(" state", 0, |l| Some(regarble(&l, " NH ", " -- "))));
+    let st = s.state(1).unwrap();
+    assert!(st.flags.contains(Flags::NOT_HOMED) && !st.homed, "{st:?}");
+    assert_eq!((s.stats().corrupt_lines, s.stats().retries), (1, 1));
+}
+
+#[test]
+fn a_garbled_move_rel_reply_is_corrupt_and_not_retried() {
+    let mut s = stage(on_nth("move rel", 0, |l| Some(regarble(&l, "=", "=0"))));
+    s.home(1).unwrap();
+    let before = s.stats().clone();
+    let err = s.transact(1, Command::MoveRel(100)).unwrap_err();
+    assert!(matches!(err, StageError::Garbage { .. }), "{err}");
+    let d = s.stats();
+    assert_eq!(d.requests - before.requests, 1, "sent once");
+    assert_eq!(d.retries, before.retries, "not retried");
+    assert_eq!(d.corrupt_lines - before.corrupt_lines, 1);
 }
 
 #[test]
