@@ -72,7 +72,7 @@ fn replay(text: &str) -> String {
 fn transcripts_replay_identically_against_the_simulator() {
     let bless = std::env::var_os("BLESS").is_some();
     let files = transcripts();
-    assert!(files.len() >= 7);
+    assert!(files.len() >= 9);
     for p in files {
         let text = std::fs::read_to_string(&p).unwrap();
         let got = replay(&text);
@@ -130,7 +130,7 @@ fn every_transcript_line_passes_the_host_grammar_check() {
             }
         }
     }
-    assert!(checked > 50, "{checked}");
+    assert!(checked > 100, "{checked}");
 }
 
 #[test]
