@@ -1,9 +1,14 @@
 //! The host-side `Stage` driver: handshake, homing, moves to an angle with backlash
 //! compensation, retries, and recovery from a re-enumerated USB adapter.
 //!
-//! Every request carries a fresh message id and an LRC; replies with another id are
-//! stale and dropped, alerts are counted but never taken for replies. Idempotent
-//! commands are retried after a timeout, a corrupted line or a `BADCRC` rejection.
+//! Every request, and every retry of it, carries a fresh message id and an LRC; replies
+//! with another id are stale and dropped, alerts are counted but never taken for
+//! replies. Every line is checked against the reply grammar after its LRC
+//! ([`crate::protocol::grammar`]); a line that fails either is corrupt. Idempotent
+//! commands (all but `move rel`; `estop` included) are retried after a timeout, a
+//! corrupt line or a `BADCRC` rejection. A `home` or `move abs` answered `BUSY` is
+//! checked with `state`: a homing or the same move under way is an earlier attempt
+//! that was executed.
 //! Moves always approach the target from below (a pre-move to `target − overshoot`
 //! when coming from above), so the gear backlash is taken up the same way every time.
 //! End of file or an I/O error on the port triggers a reopen, a new handshake and a
@@ -12,8 +17,10 @@
 
 use crate::protocol::codec::{
     Command, DeviceMessage, Flags, PROTOCOL_VERSION, Reason, Reply, Request, data_value,
-    decode_device,
 };
+use crate::protocol::grammar::decode_device_strict;
+pub use crate::stage::error::StageError;
+use crate::stage::error::{fault_hint, hint};
 use crate::stage::transport::Transport;
 use std::time::{Duration, Instant};
 
@@ -80,7 +87,7 @@ pub struct DriverStats {
     pub retries: u64,
     /// Replies not received in time.
     pub timeouts: u64,
-    /// Lines that failed their LRC or did not parse, plus `BADCRC` rejections.
+    /// Lines that failed their LRC or the reply grammar, plus `BADCRC` rejections.
     pub corrupt_lines: u64,
     /// Replies with a stale id.
     pub stale_replies: u64,
@@ -109,180 +116,6 @@ pub struct AxisState {
     pub busy: bool,
     /// Flags.
     pub flags: Flags,
-}
-
-/// Why the stage could not do what was asked; each message says what to check.
-#[derive(Debug, thiserror::Error)]
-pub enum StageError {
-    /// Nothing came back.
-    #[error(
-        "no reply in {ms} ms on {port}: is the stage powered, the cable connected and the baud rate {baud}?"
-    )]
-    NoReply {
-        /// Port.
-        port: String,
-        /// Timeout per attempt.
-        ms: u128,
-        /// Baud rate.
-        baud: u32,
-    },
-    /// Lines came back but none was a valid reply.
-    #[error(
-        "the device on {port} answers, but not in the goniometer protocol (last line {line:?}): check the baud rate ({baud}) and that this is a OneShot stage"
-    )]
-    Garbage {
-        /// Port.
-        port: String,
-        /// A sample line.
-        line: String,
-        /// Baud rate.
-        baud: u32,
-    },
-    /// Another protocol version.
-    #[error(
-        "the stage on {port} speaks protocol version {got}; this build supports version {PROTOCOL_VERSION}: update the stage firmware or oneshot-brdf"
-    )]
-    ProtocolVersion {
-        /// Port.
-        port: String,
-        /// Its version.
-        got: String,
-    },
-    /// The handshake reply lacks a field.
-    #[error(
-        "the stage on {port} sent an incomplete identity (missing `{field}`): check the firmware version"
-    )]
-    Identity {
-        /// Port.
-        port: String,
-        /// Field.
-        field: &'static str,
-    },
-    /// The stage refused a command.
-    #[error("the stage rejected `{command}` on axis {axis}: {reason} ({hint})")]
-    Rejected {
-        /// Command.
-        command: String,
-        /// Axis.
-        axis: u8,
-        /// Reason code.
-        reason: &'static str,
-        /// What to do.
-        hint: &'static str,
-    },
-    /// A fault flag is up.
-    #[error("axis {axis} reports fault {flags}: {hint}")]
-    Fault {
-        /// Axis.
-        axis: u8,
-        /// Flags.
-        flags: Flags,
-        /// What to do.
-        hint: &'static str,
-    },
-    /// The reference was lost across a reconnect.
-    #[error(
-        "axis {axis} lost its reference while {port} was reconnecting (was the stage power-cycled?): re-home and restart; positions are not guessed"
-    )]
-    ReferenceLost {
-        /// Axis.
-        axis: u8,
-        /// Port.
-        port: String,
-    },
-    /// The port vanished and did not come back.
-    #[error(
-        "{port} disappeared and did not come back within {secs:.1} s: check the USB cable and adapter"
-    )]
-    Disconnected {
-        /// Port.
-        port: String,
-        /// Seconds waited.
-        secs: f64,
-    },
-    /// Another unit answered after a reconnect.
-    #[error(
-        "after reconnecting, {port} answers as {now}, not the stage {was} this run started with: reconnect the original stage (positions are not carried between units)"
-    )]
-    DifferentUnit {
-        /// Port.
-        port: String,
-        /// The serial (and model) at connect.
-        was: String,
-        /// The serial (and model) now.
-        now: String,
-    },
-    /// A move did not finish in time.
-    #[error(
-        "axis {axis} did not reach {target} µsteps within {secs:.1} s (last position {pos}): check for an obstruction or a stalled motor"
-    )]
-    MoveTimeout {
-        /// Axis.
-        axis: u8,
-        /// Target.
-        target: i64,
-        /// Last position.
-        pos: i64,
-        /// Seconds waited.
-        secs: f64,
-    },
-    /// A target beyond the travel.
-    #[error("{deg}° on axis {axis} is outside the stage's travel {lo}°..{hi}°")]
-    OutOfRange {
-        /// Axis.
-        axis: u8,
-        /// Requested angle.
-        deg: f64,
-        /// Lower limit.
-        lo: f64,
-        /// Upper limit.
-        hi: f64,
-    },
-    /// The stage stopped somewhere else than asked.
-    #[error("axis {axis} stopped at {pos} µsteps instead of {target}: was it stopped by hand?")]
-    Misplaced {
-        /// Axis.
-        axis: u8,
-        /// Position.
-        pos: i64,
-        /// Target.
-        target: i64,
-    },
-    /// Writing failed for good.
-    #[error("cannot write to {port}: {source}")]
-    Io {
-        /// Port.
-        port: String,
-        /// Cause.
-        source: std::io::Error,
-    },
-}
-
-fn hint(reason: Reason) -> &'static str {
-    match reason {
-        Reason::Parse | Reason::BadCmd | Reason::BadArg => {
-            "the firmware does not understand this build's request: check versions"
-        }
-        Reason::BadCrc => "the line is noisy: check the cable",
-        Reason::BadAxis => "the stage has fewer axes: check --axis",
-        Reason::Range => "target beyond the travel limits",
-        Reason::Busy => "the axis is still moving",
-        Reason::NoHome => "home the axis first",
-        Reason::Fault => "a fault is active: clear its cause and send `clear`",
-        Reason::Disabled => "the motor is disabled: send `enable`",
-    }
-}
-
-fn fault_hint(flags: Flags) -> &'static str {
-    if flags.contains(Flags::STALL) {
-        "the motor stalled and the reference is lost: check for an obstruction, then clear and re-home"
-    } else if flags.contains(Flags::LIMIT) {
-        "a limit switch was hit: check the plate's travel, then clear and re-home"
-    } else if flags.contains(Flags::DRIVER) {
-        "driver fault (over-temperature or over-current): let it cool, check the motor wiring, then clear"
-    } else {
-        "emergency stop latched: release it and send clear"
-    }
 }
 
 enum Wait {
@@ -435,7 +268,9 @@ impl<T: Transport> Stage<T> {
         }
     }
 
-    fn await_reply(&mut self, id: u16) -> Wait {
+    /// Waits for the reply to `req`. A line that fails its LRC or the grammar
+    /// (PROTOCOL.md, "Reply grammar") is corrupt: the wait ends so the caller can retry.
+    fn await_reply(&mut self, req: &Request) -> Wait {
         let deadline = Instant::now() + self.cfg.reply_timeout;
         loop {
             let line = match self.read_line(deadline) {
@@ -443,8 +278,15 @@ impl<T: Transport> Stage<T> {
                 Ok(None) => return Wait::Timeout,
                 Err(()) => return Wait::Gone,
             };
-            match decode_device(&line) {
-                Ok(DeviceMessage::Reply(r)) if r.id == Some(id) => return Wait::Reply(r),
+            let checked = decode_device_strict(&line).and_then(|m| match m {
+                DeviceMessage::Reply(r) if r.id == req.id => {
+                    r.check_grammar(req.axis, &req.command)?;
+                    Ok(DeviceMessage::Reply(r))
+                }
+                other => Ok(other),
+            });
+            match checked {
+                Ok(DeviceMessage::Reply(r)) if r.id == req.id => return Wait::Reply(r),
                 Ok(DeviceMessage::Reply(_)) => self.stats.stale_replies += 1,
                 Ok(DeviceMessage::Alert(_)) => self.stats.alerts += 1,
                 Err(_) => {
@@ -487,7 +329,7 @@ impl<T: Transport> Stage<T> {
                 self.reconnect()?;
                 continue;
             }
-            match self.await_reply(id) {
+            match self.await_reply(&req) {
                 Wait::Reply(r) if r.rejected == Some(Reason::BadCrc) => {
                     self.stats.corrupt_lines += 1
                 }
@@ -666,7 +508,8 @@ impl<T: Transport> Stage<T> {
                         });
                     }
                     None if st.homed => return Ok(st),
-                    None => {}
+                    // `home` drops the reference until it is found again.
+                    None => return Err(StageError::HomingStopped { axis }),
                 }
             }
             if start.elapsed() > budget {
@@ -691,7 +534,20 @@ impl<T: Transport> Stage<T> {
             .map_or(0, |l| l.1 - l.0);
         let budget = self.move_budget(&st, travel) + Duration::from_secs(2);
         let r = self.transact(axis, Command::Home)?;
-        if r.rejected != Some(Reason::Busy) {
+        if r.rejected == Some(Reason::Busy) {
+            // Busy and not homed can only be a homing (`home` drops the reference when
+            // it starts): an attempt whose reply was lost. Anything else is a move
+            // still running or settling: let it end, then home.
+            let now = self.state(axis)?;
+            let homing = now.busy && !now.homed;
+            if !homing {
+                if now.busy {
+                    self.wait_settled(axis, Some(now.target), budget)?;
+                }
+                let r = self.transact(axis, Command::Home)?;
+                self.check(axis, &Command::Home, &r)?;
+            }
+        } else {
             self.check(axis, &Command::Home, &r)?;
         }
         self.wait_settled(axis, None, budget)?;
