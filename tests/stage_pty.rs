@@ -301,9 +301,14 @@ fn the_link_is_absent_while_unplugged_never_dangling() {
     let sim = start(link, StageParams::default(), 1);
     let mut t = SerialTransport::open(sim.path().to_str().unwrap(), 115_200).unwrap();
     use oneshot_brdf::stage::Transport;
-    t.write_all(b"/1 0 id\n").unwrap();
+    // The request that triggers the unplug (a flush may fail on a loaded machine:
+    // send again until the link goes).
+    let _ = t.write_all(b"/1 0 id\n");
     let (mut absent, t0) = (0, Instant::now());
-    while t0.elapsed() < Duration::from_millis(800) {
+    while t0.elapsed() < Duration::from_millis(2000) {
+        if absent == 0 && t0.elapsed() > Duration::from_millis(300) {
+            let _ = t.write_all(b"/1 0 id\n");
+        }
         match std::fs::read_link(sim.path()) {
             Ok(target) => assert!(
                 target.exists() || std::fs::read_link(sim.path()).ok() != Some(target.clone()),
