@@ -41,7 +41,8 @@ pub enum ImageIoError {
 }
 
 /// Output encodings of a rendered image.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum ImageFormat {
     /// 8-bit RGB PNG.
     Png8,

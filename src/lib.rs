@@ -17,6 +17,21 @@
 //! * [`imageio`] – TIFF/PNG input and output.
 //! * [`simulate`] – the scene simulator job.
 //! * [`outdir`] – output folders a run owns; files written whole or not at all.
+//!
+//! The goniometer calibration:
+//! * [`protocol`] – the stage's line protocol (firmware-protocol/PROTOCOL.md), pure.
+//! * [`stage`] – the host driver behind a byte transport.
+//! * [`sim`] – the simulated stage (firmware state machine on a pseudo-terminal).
+//! * [`calib`] – sweep, frame hues, hue unwrapping and the monotone fit `fit.json`.
+//!
+//! The measurement:
+//! * [`reconstruct`] – image or angle field → θ → inclination and height, per feature.
+//! * [`solver`] – eikonal solvers behind one trait (fast marching, defect correction,
+//!   fast sweeping, the paper's DNN) and the `auto` choice between them.
+//! * [`metrology`] – ISO 25178 parameters, profiles, exports (GSF, X3P).
+//!
+//! The command-line tools in `src/bin` are thin layers over these (feature `cli`, on by
+//! default); [`restore_default_sigpipe`] is the one piece of process set-up they share.
 
 pub mod calib;
 pub mod camera;
@@ -36,3 +51,14 @@ pub mod solver;
 pub mod spot;
 pub mod stage;
 pub mod system;
+
+/// Restores the default action of SIGPIPE, so that a closed standard output (`tool |
+/// head -1`) ends the process quietly with status 141, as Unix tools do, instead of a
+/// panic on the next write. Call first thing in `main`, before any thread starts.
+pub fn restore_default_sigpipe() {
+    // SAFETY: resetting a signal's disposition to the default is async-signal-safe and
+    // touches no memory; called before other threads exist.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}

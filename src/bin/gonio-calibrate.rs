@@ -258,19 +258,6 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
         .clone()
         .ok_or_else(|| usage("give the output folder with -o DIR"))?;
     let system = load_system(&a.system)?;
-    for (name, p) in [
-        ("sim-corrupt", a.sim.sim_corrupt),
-        ("sim-drop-reply", a.sim.sim_drop_reply),
-        ("sim-duplicate", a.sim.sim_duplicate),
-        ("sim-spurious", a.sim.sim_spurious),
-        ("sim-disconnect", a.sim.sim_disconnect),
-    ] {
-        if !(0.0..=1.0).contains(&p) {
-            return Err(usage(format!(
-                "--{name} is a probability in [0, 1], got {p}"
-            )));
-        }
-    }
     let port = match (&a.port.port, a.port.simulate) {
         (Some(p), false) => PortChoice::Real {
             path: p.clone(),
@@ -396,11 +383,7 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
 }
 
 fn main() -> ExitCode {
-    // A closed stdout ends the process quietly, as Unix tools do.
-    // SAFETY: resetting a signal's disposition to the default before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    oneshot_brdf::restore_default_sigpipe();
     let cli = Cli::parse();
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();

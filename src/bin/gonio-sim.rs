@@ -110,29 +110,8 @@ fn unique_serial() -> String {
 }
 
 fn main() -> ExitCode {
-    // A closed stdout ends the process quietly, as Unix tools do.
-    // SAFETY: resetting a signal's disposition to the default before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    oneshot_brdf::restore_default_sigpipe();
     let a = Args::parse();
-    for (name, p) in [
-        ("drop-reply", a.drop_reply),
-        ("drop-byte", a.drop_byte),
-        ("corrupt", a.corrupt),
-        ("delay", a.delay),
-        ("duplicate", a.duplicate),
-        ("spurious-alert", a.spurious_alert),
-        ("disconnect", a.disconnect),
-        ("stall", a.stall),
-        ("limit-trip", a.limit_trip),
-        ("driver-fault", a.driver_fault),
-    ] {
-        if !(0.0..=1.0).contains(&p) {
-            eprintln!("error: --{name} is a probability, between 0 and 1; got {p}");
-            return ExitCode::from(2);
-        }
-    }
     if !(a.time_scale.is_finite() && a.time_scale > 0.0) {
         eprintln!("error: --time-scale must be positive, got {}", a.time_scale);
         return ExitCode::from(2);
@@ -169,6 +148,10 @@ fn main() -> ExitCode {
         seed: a.seed,
         link_path: a.link.clone(),
     };
+    if let Err(e) = cfg.link.validate().and(cfg.motion_faults.validate()) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     if let Some(bad) = cfg
         .params
         .serial

@@ -37,8 +37,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// The pixel size comes from --pixel-size, else the image's own tags (PNG pHYs, TIFF
 /// resolution), else the calibration's system (with a warning). Results that may be
 /// wrong say so: a feature cut by the frame (touches_frame), slopes beyond the
-/// calibrated range (peak_is_lower_bound), many invalid pixels, a tilted background;
-/// summary.json and summary.csv then carry status "warning".
+/// calibrated range (peak_is_lower_bound), many invalid pixels, a tilted background,
+/// an area one image cannot decide (ambiguous_area_px, ambiguous.png: pin it with
+/// --reference X,Y[,H_UM]); summary.json and summary.csv then carry status "warning".
 ///
 /// An output folder belongs to one run: a folder that oneshot-brdf did not write is
 /// refused unless --force; files of an earlier run that this one does not rewrite are
@@ -328,12 +329,7 @@ fn run(a: &Args, cancel: &AtomicBool) -> Result<Outcome, Failure> {
 }
 
 fn main() -> ExitCode {
-    // A closed stdout (`reconstruct … | head -1`) ends the process quietly, as Unix
-    // tools do, instead of a panic in println!.
-    // SAFETY: resetting a signal's disposition to the default before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    oneshot_brdf::restore_default_sigpipe();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let a = Args::parse();
     let cancel = Arc::new(AtomicBool::new(false));

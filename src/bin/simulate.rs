@@ -50,11 +50,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    // A closed stdout ends the process quietly, as Unix tools do.
-    // SAFETY: resetting a signal's disposition to the default before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    oneshot_brdf::restore_default_sigpipe();
     let args = Args::parse();
     let run = || -> Result<_, oneshot_brdf::simulate::SimulateError> {
         let mut cfg = SimulateConfig::from_files(

@@ -209,21 +209,41 @@ fn write_outputs(out: &FitOutcome, fit_path: &Path) -> Result<Vec<PathBuf>, JobE
         path: p.display().to_string(),
         msg: e,
     };
-    out.fit
-        .save(fit_path)
-        .map_err(|e| err(fit_path, e.to_string()))?;
+    // Each file whole or not at all: a full disk or a kill leaves the old one.
+    let commit = |p: &Path, bytes: &[u8]| {
+        crate::outdir::commit_bytes(p, bytes).map_err(|e| err(p, e.to_string()))
+    };
+    commit(
+        fit_path,
+        (serde_json::to_string_pretty(&out.fit).unwrap_or_default() + "\n").as_bytes(),
+    )?;
     let dir = fit_path.parent().unwrap_or(Path::new("."));
     let res = dir.join("residuals.csv");
-    let mut text = String::from("theta_deg,u_deg,residual_deg,sigma_theta_deg,live\n");
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let csv_err = |e: csv::Error| err(&res, e.to_string());
+    w.write_record([
+        "theta_deg",
+        "u_deg",
+        "residual_deg",
+        "sigma_theta_deg",
+        "live",
+    ])
+    .map_err(csv_err)?;
     for s in &out.samples {
-        text.push_str(&format!(
-            "{:.6},{:.6},{:.6e},{:.6e},{}\n",
-            s.theta_deg, s.u_deg, s.residual_deg, s.sigma_theta_deg, s.live
-        ));
+        w.write_record([
+            format!("{:.6}", s.theta_deg),
+            format!("{:.6}", s.u_deg),
+            format!("{:.6e}", s.residual_deg),
+            format!("{:.6e}", s.sigma_theta_deg),
+            s.live.to_string(),
+        ])
+        .map_err(csv_err)?;
     }
-    std::fs::write(&res, text).map_err(|e| err(&res, e.to_string()))?;
+    let text = w.into_inner().map_err(|e| err(&res, e.to_string()))?;
+    commit(&res, &text)?;
     let svg = dir.join("fit.svg");
-    plot_fit(&svg, &out.fit, &out.samples).map_err(|e| err(&svg, e))?;
+    crate::outdir::commit_file(&svg, |t| plot_fit(t, &out.fit, &out.samples))
+        .map_err(|e| err(&svg, e.to_string()))?;
     Ok(vec![fit_path.to_path_buf(), res, svg])
 }
 
@@ -315,6 +335,22 @@ impl SweepJob {
         progress: impl FnMut(usize, usize, &SweepRow, Option<&UnusableFrame>),
     ) -> Result<SweepReport, JobError> {
         check_plan(&self.plan, &self.system)?;
+        if let PortChoice::Simulate {
+            time_scale,
+            link,
+            motion,
+            ..
+        } = &self.port
+        {
+            let bad = |m: String| JobError::Usage(format!("simulated stage: {m}"));
+            link.validate().map_err(|e| bad(e.to_string()))?;
+            motion.validate().map_err(|e| bad(e.to_string()))?;
+            if !(time_scale.is_finite() && *time_scale > 0.0) {
+                return Err(bad(format!(
+                    "--sim-time-scale must be positive, got {time_scale}"
+                )));
+            }
+        }
         std::fs::create_dir_all(&self.out_dir).map_err(|e| JobError::Output {
             path: self.out_dir.display().to_string(),
             msg: e.to_string(),

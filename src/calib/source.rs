@@ -325,44 +325,45 @@ pub struct ManifestEntry {
 pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestEntry>, CaptureError> {
     let path = dir.join("frames.csv");
     let p = path.display().to_string();
-    let text = std::fs::read_to_string(&path).map_err(|e| CaptureError::Manifest {
+    let bad = |line: u64, msg: String| CaptureError::Manifest {
         path: p.clone(),
-        line: 0,
-        msg: e.to_string(),
-    })?;
+        line: line as usize,
+        msg,
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_path(&path)
+        .map_err(|e| bad(0, e.to_string()))?;
     let mut out = Vec::new();
-    for (k, line) in text.lines().enumerate() {
-        let l = line.trim();
-        if l.is_empty() || l.starts_with('#') || (k == 0 && l.starts_with("angle_deg")) {
+    for record in reader.records() {
+        let r = record.map_err(|e| bad(0, e.to_string()))?;
+        let line = r.position().map_or(0, |q| q.line());
+        if r.iter().all(str::is_empty) || (out.is_empty() && r.get(0) == Some("angle_deg")) {
             continue;
         }
-        let bad = |msg: String| CaptureError::Manifest {
-            path: p.clone(),
-            line: k + 1,
-            msg,
+        let (Some(a), Some(f), None) = (r.get(0), r.get(1), r.get(2)) else {
+            return Err(bad(line, "expected `angle_deg,file`".into()));
         };
-        let (a, f) = l
-            .split_once(',')
-            .ok_or_else(|| bad("expected `angle_deg,file`".into()))?;
         let angle_deg: f64 = a
-            .trim()
             .parse()
-            .map_err(|_| bad(format!("angle {a:?} is not a number")))?;
+            .map_err(|_| bad(line, format!("angle {a:?} is not a number")))?;
         if !angle_deg.is_finite() {
-            return Err(bad("angle is not finite".into()));
+            return Err(bad(line, "angle is not finite".into()));
         }
-        let file = dir.join(f.trim());
+        let file = dir.join(f);
         if !file.is_file() {
-            return Err(bad(format!("frame {} does not exist", file.display())));
+            return Err(bad(
+                line,
+                format!("frame {} does not exist", file.display()),
+            ));
         }
         out.push(ManifestEntry { angle_deg, file });
     }
     if out.is_empty() {
-        return Err(CaptureError::Manifest {
-            path: p,
-            line: 0,
-            msg: "lists no frames".into(),
-        });
+        return Err(bad(0, "lists no frames".into()));
     }
     Ok(out)
 }

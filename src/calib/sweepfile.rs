@@ -75,24 +75,31 @@ impl SweepRow {
         }
     }
 
+    /// The row as one CSV line (six decimals), written by the `csv` crate.
     fn to_line(&self) -> String {
         let pass = match self.pass {
             Pass::Up => "up",
             Pass::Down => "down",
         };
-        format!(
-            "{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{}\n",
-            self.index,
-            pass,
-            self.repeat,
-            self.angle_deg,
-            self.stage_deg,
-            self.hue_deg,
-            self.spread_deg,
-            self.chroma,
-            self.brightness,
-            self.n_pixels
-        )
+        let f = |v: f64| format!("{v:.6}");
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(Vec::new());
+        let record = [
+            self.index.to_string(),
+            pass.to_string(),
+            self.repeat.to_string(),
+            f(self.angle_deg),
+            f(self.stage_deg),
+            f(self.hue_deg),
+            f(self.spread_deg),
+            f(self.chroma),
+            f(self.brightness),
+            self.n_pixels.to_string(),
+        ];
+        // Writing strings into memory cannot fail.
+        let _ = w.write_record(&record);
+        String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
     }
 
     /// The frame hue of the row.
@@ -160,41 +167,40 @@ impl SweepFile {
             let cut = text.rfind('\n').map_or(0, |k| k + 1);
             text.truncate(cut);
         }
-        let mut meta = BTreeMap::new();
-        let mut rows = Vec::new();
-        let mut seen_header = false;
-        for (k, line) in text.lines().enumerate() {
-            let lineno = k + 1;
-            if let Some(m) = line.strip_prefix("# ") {
-                if let Some((key, v)) = m.split_once(": ") {
-                    meta.insert(key.to_string(), v.to_string());
-                }
-                continue;
-            }
-            if line.trim().is_empty() || line.starts_with('#') {
-                continue;
-            }
-            if !seen_header {
-                if line.trim() != COLUMNS {
-                    return Err(SweepFileError::Header {
-                        path: p,
-                        what: format!("column header {COLUMNS}"),
-                    });
-                }
-                seen_header = true;
-                continue;
-            }
-            rows.push(parse_row(line).map_err(|msg| SweepFileError::Row {
-                path: p.clone(),
-                line: lineno,
-                msg,
-            })?);
-        }
-        if !seen_header {
+        let meta: BTreeMap<String, String> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("# ")?.split_once(": "))
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        let mut reader = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let header_ok = reader
+            .headers()
+            .is_ok_and(|h| h.iter().eq(COLUMNS.split(',')));
+        if !header_ok {
             return Err(SweepFileError::Header {
                 path: p,
-                what: "column header".into(),
+                what: format!("column header {COLUMNS}"),
             });
+        }
+        let mut rows = Vec::new();
+        for record in reader.records() {
+            let r = record.map_err(|e| SweepFileError::Row {
+                path: p.clone(),
+                line: e.position().map_or(0, |q| q.line() as usize),
+                msg: e.to_string(),
+            })?;
+            if r.iter().all(str::is_empty) {
+                continue;
+            }
+            let line = r.position().map_or(0, |q| q.line() as usize);
+            rows.push(parse_row(&r).map_err(|msg| SweepFileError::Row {
+                path: p.clone(),
+                line,
+                msg,
+            })?);
         }
         Ok(Self { meta, rows })
     }
@@ -249,8 +255,8 @@ impl SweepFile {
     }
 }
 
-fn parse_row(line: &str) -> Result<SweepRow, String> {
-    let f: Vec<&str> = line.split(',').map(str::trim).collect();
+fn parse_row(r: &csv::StringRecord) -> Result<SweepRow, String> {
+    let f: Vec<&str> = r.iter().collect();
     if f.len() != 10 {
         return Err(format!("{} fields, expected 10", f.len()));
     }

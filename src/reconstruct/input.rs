@@ -80,42 +80,44 @@ pub fn read_field(path: &Path) -> Result<Grid<f64>, InputError> {
 
 fn read_csv(path: &Path) -> Result<Grid<f64>, InputError> {
     let p = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::Read {
-        path: p.clone(),
-        msg: e.to_string(),
-    })?;
-    let mut data = Vec::new();
-    let mut nx = 0;
-    let mut ny = 0;
-    for (k, line) in text.lines().enumerate() {
-        if line.trim().is_empty() || line.starts_with('#') {
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_path(path)
+        .map_err(|e| InputError::Read {
+            path: p.clone(),
+            msg: e.to_string(),
+        })?;
+    let (mut data, mut nx, mut ny) = (Vec::new(), 0, 0);
+    for record in reader.records() {
+        let record = record.map_err(|e| InputError::Content {
+            path: p.clone(),
+            msg: e.to_string(),
+        })?;
+        let line = record.position().map_or(0, |q| q.line());
+        if record.iter().all(str::is_empty) {
             continue;
         }
-        let row: Result<Vec<f64>, _> = line
-            .split(',')
-            .map(|v| {
-                let v = v.trim();
-                if v.eq_ignore_ascii_case("nan") || v.is_empty() {
-                    Ok(f64::NAN)
-                } else {
-                    v.parse::<f64>()
-                }
+        let row = record
+            .iter()
+            .map(|v| match v {
+                "" => Ok(f64::NAN),
+                v if v.eq_ignore_ascii_case("nan") => Ok(f64::NAN),
+                v => v.parse::<f64>(),
             })
-            .collect();
-        let row = row.map_err(|_| InputError::Content {
-            path: p.clone(),
-            msg: format!("line {}: not a comma-separated row of numbers", k + 1),
-        })?;
+            .collect::<Result<Vec<f64>, _>>()
+            .map_err(|_| InputError::Content {
+                path: p.clone(),
+                msg: format!("line {line}: not a comma-separated row of numbers"),
+            })?;
         if ny == 0 {
             nx = row.len();
         } else if row.len() != nx {
             return Err(InputError::Content {
                 path: p,
-                msg: format!(
-                    "line {}: {} values, the first row had {nx}",
-                    k + 1,
-                    row.len()
-                ),
+                msg: format!("line {line}: {} values, the first row had {nx}", row.len()),
             });
         }
         data.extend(row);

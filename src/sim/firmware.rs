@@ -82,6 +82,24 @@ impl Default for StageParams {
     }
 }
 
+/// A fault probability outside [0, 1] (or not a number).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the {name} fault is a probability in [0, 1], got {value}")]
+pub struct FaultRateError {
+    /// The fault, in words (`stall`, `dropped reply`, …).
+    pub name: &'static str,
+    /// The value given.
+    pub value: f64,
+}
+
+/// Checks named probabilities, in order.
+pub fn check_rates(rates: &[(&'static str, f64)]) -> Result<(), FaultRateError> {
+    match rates.iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {
+        Some(&(name, value)) => Err(FaultRateError { name, value }),
+        None => Ok(()),
+    }
+}
+
 /// Per-move fault probabilities.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MotionFaults {
@@ -91,6 +109,17 @@ pub struct MotionFaults {
     pub limit: f64,
     /// Probability of a driver fault during a move (raises `DF`).
     pub driver: f64,
+}
+
+impl MotionFaults {
+    /// Checks that every rate is a probability.
+    pub fn validate(&self) -> Result<(), FaultRateError> {
+        check_rates(&[
+            ("stall", self.stall),
+            ("limit trip", self.limit),
+            ("driver fault", self.driver),
+        ])
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

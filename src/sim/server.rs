@@ -82,6 +82,21 @@ impl Default for SimConfig {
     }
 }
 
+impl LinkFaults {
+    /// Checks that every rate is a probability.
+    pub fn validate(&self) -> Result<(), crate::sim::firmware::FaultRateError> {
+        crate::sim::firmware::check_rates(&[
+            ("dropped reply", self.drop_reply),
+            ("dropped byte", self.drop_byte),
+            ("corrupted byte", self.corrupt),
+            ("delayed reply", self.delay),
+            ("duplicated reply", self.duplicate),
+            ("spurious alert", self.spurious_alert),
+            ("disconnect", self.disconnect),
+        ])
+    }
+}
+
 /// What the link did, for reports.
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct LinkStats {
@@ -171,6 +186,10 @@ fn open_pty(link: &PortLink) -> std::io::Result<(TTYPort, TTYPort)> {
 impl SimServer {
     /// Starts the stage on a new pseudo-terminal, on the given clock.
     pub fn start(cfg: SimConfig, clock: Arc<dyn Clock>) -> std::io::Result<Self> {
+        cfg.link.validate().map_err(std::io::Error::other)?;
+        cfg.motion_faults
+            .validate()
+            .map_err(std::io::Error::other)?;
         let (path, tmp) = match &cfg.link_path {
             Some(p) => (p.clone(), None),
             None => {

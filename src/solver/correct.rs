@@ -214,15 +214,15 @@ pub fn rim_values(p: &Problem) -> Vec<(usize, f64)> {
 
 /// Cells within this many of a non-smooth cell are not corrected (the reach of the
 /// five-point central stencil).
-const GATE_REACH: isize = 2;
+pub const GATE_REACH: isize = 2;
 
 /// How far a crease's second difference stands out of its neighbours' (see
 /// [`rough_cells`]).
-const KINK_RATIO: f64 = 4.0;
+pub const KINK_RATIO: f64 = 4.0;
 
 /// The slope below which [`rough_cells`] measures defects and creases against this
 /// share of the problem's largest slope instead (near a rim or an apex, where f → 0).
-const SLOPE_FLOOR: f64 = 0.3;
+pub const SLOPE_FLOOR: f64 = 0.3;
 
 /// Smoothness gates of [`rough_cells`].
 #[derive(Debug, Clone, Copy, PartialEq)]
