@@ -24,7 +24,7 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// Builds the renderer (tabulates the filter once, ~0.1 s).
+    /// Builds the renderer (tabulates the filter once).
     pub fn new(system: &SystemDefinition, camera: CameraConfig) -> Self {
         let filter = Filter::from_system(system);
         let table = ColourTable::new(&filter);

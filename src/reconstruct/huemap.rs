@@ -136,9 +136,7 @@ impl PixelRule {
     /// each step is an element-wise pass without early exits or the libm wrap, which
     /// the compiler vectorises, with the same arithmetic in the same order as
     /// [`Self::classify`] (tested bit for bit); otherwise each pixel goes through
-    /// `classify`. On the 20 Mpx bench frame (2 threads) the hue pass and dead-zone mask
-    /// went from ~225 ms (per-pixel rule, separate mask pass) to ~175 ms (one loop, mask
-    /// fused) to ~105 ms (lanes).
+    /// `classify`.
     fn classify_block(&self, px: &[[f32; 3]], w: &mut [f32], r: &mut [Invalid], z: &mut [bool]) {
         let zero = |w: f32| w < self.tol_deg || w > 360.0 - self.tol_deg;
         if self.srgb || !(0.0..360.0).contains(&self.origin_deg) {
@@ -149,8 +147,8 @@ impl PixelRule {
             return;
         }
         const L: usize = 8;
-        // (Zipping all four outputs' lane chunks instead of slicing r and z by `done`
-        // measured ~20 % slower on the hue pass.)
+        // r and z are sliced by `done` rather than zipped in with the lane chunks of px
+        // and w: the zipped form is slower on the hue pass.
         let mut blocks = px.chunks_exact(L).zip(w.chunks_exact_mut(L));
         let mut done = 0;
         for (c, w) in &mut blocks {

@@ -5,13 +5,13 @@
 //! the march's own discrete squared slope and `G_c` an accurate one, so the iterates
 //! approach the solution of `G_c(u) = f²`.
 //!
-//! Three ingredients, each measured on the paper's surface (BENCHMARKS.md):
+//! Three ingredients:
 //! - the target `G_c` ([`central_slope_sq`]) takes fourth-order central differences
 //!   where the five-point stencil lies on accepted or reference cells, second-order
 //!   central ones where only the two neighbours do, and the upwind third-order
 //!   one-sided difference elsewhere. It is only evaluated on a finished field, so it
 //!   needs no upwinding; a one-sided target drops to first order along the axes,
-//!   where the cross-axis derivative changes sign, and that was where the error was.
+//!   where the cross-axis derivative changes sign.
 //! - sub-cell edge heights ([`rim_values`], after Chopp 2001, "Some improvements of
 //!   the fast marching method", SIAM J. Sci. Comput. 23): where the slope of a feature
 //!   falls to zero at its edge, the cells next to the flat get the height of that
@@ -20,8 +20,7 @@
 //!   through every march.
 //! - the defect is smoothed by a 3×3 binomial filter (`smooth_defect`) before it
 //!   enters the slopes: the central target is blind to odd–even oscillations, and
-//!   without the filter each correction amplified θ noise (checkerboard noise 4× more
-//!   than the plain march).
+//!   without the filter each correction would hand θ noise back amplified.
 //!
 //! Units: heights µm, spacing µm, slopes tan α (dimensionless); `G/s²` is |∇h|².
 
@@ -120,8 +119,7 @@ pub fn central_slope_sq(u: &[f64], p: &Problem) -> Vec<f64> {
 /// u (checkerboard and stripes), while the march's one-sided `G₂` can, so the raw
 /// defect hands every such oscillation back to the next march, doubled; the filter's
 /// response to those modes is zero, and it changes a smooth defect by
-/// O(s² ∇²). Measured (BENCHMARKS.md): checkerboard θ noise ±0.01° 0.12 % → 0.020 % max
-/// error for `fmm2dc2`, at a cost on exact input of 0.0041 % → 0.0047 %.
+/// O(s² ∇²). Its effect under θ noise: the stress curves in BENCHMARKS.md.
 fn smooth_defect(defect: &[f64], p: &Problem) -> Vec<f64> {
     let (nx, ny) = (p.nx as isize, p.ny as isize);
     let per_cell = |k: usize| {

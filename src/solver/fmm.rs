@@ -49,7 +49,7 @@ const TRIAL: u8 = 1;
 pub(super) const KNOWN: u8 = 2;
 pub(super) const OUT: u8 = 3;
 /// Known reference cell (h = 0); used like an accepted cell, also as a further point of
-/// the higher-order stencils (excluding it there was measured to be worse).
+/// the higher-order stencils (more accurate than excluding it there).
 pub(super) const REF: u8 = 4;
 
 /// A height field with a state per cell, as the general march and the defect

@@ -7,15 +7,12 @@
 //! Where each cell's heap position is kept is the caller's choice ([`Positions`]): a
 //! table of its own (`Vec<u32>`), or a field inside the caller's per-cell records, so
 //! that a march reads a neighbour's height, slope and heap position from one cache line
-//! (measured at 4096², where the march waits on memory).
+//! (on large grids the march waits on memory).
 //!
-//! Layout choices, each measured on the 256² march (BENCHMARKS.md): keys live next to
-//! the cell index, so sifting reads contiguous memory instead of chasing the height
-//! array (the indirect version spent ~40 % of the march in `sift_down`); 4 children per
-//! node instead of 2 halves the levels of a pop and made the whole march about 1.6×
-//! faster, 8 instead of 4 another few per cent (16 was slower), and the smallest of the
-//! 8 children is found by a branch-free tournament (7 % fewer instructions, ~7 % less
-//! time).
+//! Layout: keys live next to the cell index, so sifting reads contiguous memory instead
+//! of chasing the height array; a node has `D` children (8 by default: a pop walks a
+//! third of a binary heap's levels); and the smallest of the children is found by a
+//! branch-free tournament.
 
 /// Position code of a cell not in the heap and not final.
 pub const FAR: u32 = u32::MAX;

@@ -210,11 +210,10 @@ fn filled<T: Copy + Send + Sync>(m: usize, x: T, par: bool) -> Vec<T> {
 }
 
 /// Grids with at least this many cells keep the heap positions inside the slots
-/// ([`Inline`]), smaller ones in a table of their own ([`Table`]). Measured with
-/// `fmm_profile` on one core (best of several hundred solves): at 256² the compact table is
-/// ~5 % faster (the whole grid sits in L2 and the heap's position writes stay dense),
-/// from 512² on the inline positions win (3 % at 512², 4 % at 1024², 19 % at 4096², where
-/// each neighbour then costs one cache line instead of two).
+/// ([`Inline`]), smaller ones in a table of their own ([`Table`]): a small grid sits in
+/// L2, where the compact table keeps the heap's position writes dense; on larger grids
+/// the march waits on memory, and inline positions make each neighbour one cache line
+/// instead of two.
 const INLINE_MIN_CELLS: usize = 1 << 18;
 
 /// Marches `p` (already validated) at `order` 1 or 2 with a `D`-ary heap; `store` rounds

@@ -16,8 +16,7 @@
 //! * [`Backend::Native`] (default, always built): [`mlp`], a hand-written f32 network
 //!   with analytic back-propagation on `matrixmultiply` GEMM, parallel over samples,
 //!   trained by the loop in `train` (coarse-to-fine driver, phases, the loss).
-//!   It is ~4× faster per iteration than candle on this CPU (BENCHMARKS.md), which is
-//!   what makes the paper's 20 000 iterations practical here.
+//!   It is the faster of the two per iteration (side-by-side times: BENCHMARKS.md).
 //! * `Backend::Candle` (cargo feature `candle`): candle 0.11's autograd, kept as the
 //!   reference implementation; a test checks that both backends follow the same
 //!   training trajectory.
@@ -71,13 +70,11 @@ pub struct Dnn {
     pub depth: usize,
     /// Adam iterations (paper: 20 000).
     pub iterations: usize,
-    /// Adam learning rate (3e-3: at 1e-3 with a reference weight of 1 the 64² case
-    /// stalled at 99.6 % error after 3000 iterations; see BENCHMARKS.md).
+    /// Adam learning rate at the first iteration (default 3e-3).
     pub learning_rate: f64,
     /// Learning rate at the last iteration as a fraction of `learning_rate`: the rate
-    /// decays exponentially over the run (1: constant, the paper's plain Adam). A
-    /// constant 3e-3 reached 2.29 % at 16 000 iterations on 64² and then spiked to
-    /// 8.85 % at 20 000 (BENCHMARKS.md).
+    /// decays exponentially over the run (1: constant, the paper's plain Adam), which
+    /// damps Adam's late loss spikes.
     pub final_lr_fraction: f64,
     /// Stop when the loss falls below this.
     pub loss_tolerance: f64,
