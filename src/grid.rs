@@ -118,6 +118,20 @@ pub fn centred(k: usize, n: usize, pixel_um: f64) -> f64 {
     (k as f64 - (n as f64 - 1.0) / 2.0) * pixel_um
 }
 
+/// The in-frame 4-neighbours of pixel `k`.
+#[inline]
+pub fn neighbours4(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (k % nx, k / nx);
+    [
+        (x > 0).then(|| k - 1),
+        (x + 1 < nx).then(|| k + 1),
+        (y > 0).then(|| k - nx),
+        (y + 1 < ny).then(|| k + nx),
+    ]
+    .into_iter()
+    .flatten()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

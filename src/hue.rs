@@ -37,7 +37,8 @@ pub fn hue_of(rgb: [f64; 3]) -> HueSample {
 
 /// The same hue as [`hue_of`] (HSV hexcone, degrees in [0, 360)), by the textbook
 /// formula without the colour-space machinery, for per-pixel work; a test checks that it
-/// equals `hue_of` to 1e-9°. Returns `(hue_deg, chroma, brightness)`.
+/// equals `hue_of` to within 2e-4° (single precision; chroma and brightness to 1e-6).
+/// Returns `(hue_deg, chroma, brightness)`.
 #[inline]
 pub fn hue_fast(r: f32, g: f32, b: f32) -> (f32, f32, f32) {
     let max = r.max(g).max(b);
@@ -126,6 +127,7 @@ mod tests {
     #[test]
     fn fast_hue_equals_the_definition() {
         let mut k = 0u32;
+        let mut worst: f64 = 0.0;
         for r in 0..24 {
             for g in 0..24 {
                 for b in 0..24 {
@@ -138,11 +140,9 @@ mod tests {
                     let d = hue_of(rgb);
                     let (h, c, v) = hue_fast(rgb[0] as f32, rgb[1] as f32, rgb[2] as f32);
                     if d.chroma > 1e-3 {
-                        assert!(
-                            unwrap_delta_deg(d.hue_deg, h as f64).abs() < 1e-3,
-                            "{rgb:?}: {} vs {h}",
-                            d.hue_deg
-                        );
+                        let e = unwrap_delta_deg(d.hue_deg, h as f64).abs();
+                        worst = worst.max(e);
+                        assert!(e < 2e-4, "{rgb:?}: {} vs {h}", d.hue_deg);
                     }
                     assert!(
                         (c as f64 - d.chroma).abs() < 1e-6
@@ -151,7 +151,8 @@ mod tests {
                 }
             }
         }
-        assert!(k > 10_000);
+        assert_eq!(k, 24 * 24 * 24);
+        assert!(worst > 0.0, "single precision cannot be exact everywhere");
     }
 
     #[test]

@@ -207,6 +207,16 @@ impl OutDir {
     }
 }
 
+/// The date to record: `SOURCE_DATE_EPOCH` when set (reproducible runs), else now.
+pub fn record_date() -> String {
+    let t = std::env::var("SOURCE_DATE_EPOCH")
+        .ok()
+        .and_then(|s| s.parse::<u64>().ok())
+        .map(|s| std::time::UNIX_EPOCH + std::time::Duration::from_secs(s))
+        .unwrap_or_else(std::time::SystemTime::now);
+    humantime::format_rfc3339_seconds(t).to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

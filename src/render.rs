@@ -160,7 +160,7 @@ mod tests {
         assert!((th_lo.to_degrees() - 0.1296).abs() < 1e-3);
         let n = 200_000;
         let mut prev = hue_of(f.colour_exact(lo + 1e-9)).hue_deg;
-        let mut min_step = f64::INFINITY;
+        let (mut min_step, mut total) = (f64::INFINITY, 0.0);
         for k in 1..=n {
             let th = th_lo + (th_hi - th_lo) * k as f64 / n as f64;
             let rho = sys.imaging_focal_length_mm * th.tan() - if k == n { 1e-9 } else { 0.0 };
@@ -172,8 +172,15 @@ mod tests {
                 th.to_degrees()
             );
             min_step = min_step.min(-d);
+            total -= d;
             prev = h;
         }
-        assert!(min_step > 0.0);
+        // Nowhere does the hue nearly stall: its slowest step is at least 0.5 % of the
+        // mean step (a stall would leave a range of θ the hue cannot resolve).
+        let mean_step = total / n as f64;
+        assert!(
+            min_step >= 0.005 * mean_step,
+            "slowest hue step {min_step}° against a mean of {mean_step}°"
+        );
     }
 }

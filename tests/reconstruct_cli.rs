@@ -136,8 +136,8 @@ fn several_features_and_a_dent() {
         "dent is negative"
     );
     assert!(h.data().iter().all(|v| v.is_finite()));
-    // Away from the droplet's rim (a slope discontinuity, located to a pixel), heights
-    // match the truth to 2 % of the tallest feature.
+    // Heights match the truth to 6 % of the tallest feature everywhere, the droplet's
+    // rim (a slope discontinuity) and the camera noise included.
     let (e, _) = error(&sim.join("height_um.tiff"), &out.join("height.tiff"));
     eprintln!(
         "inspection mix: max error {:.3}% of the tallest peak",

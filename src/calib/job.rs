@@ -183,15 +183,7 @@ pub struct SweepReport {
     pub unusable: Vec<UnusableFrame>,
 }
 
-/// The date to record: `SOURCE_DATE_EPOCH` when set (reproducible runs), else now.
-pub fn record_date() -> String {
-    let t = std::env::var("SOURCE_DATE_EPOCH")
-        .ok()
-        .and_then(|s| s.parse::<u64>().ok())
-        .map(|s| std::time::UNIX_EPOCH + Duration::from_secs(s))
-        .unwrap_or_else(std::time::SystemTime::now);
-    humantime::format_rfc3339_seconds(t).to_string()
-}
+pub use crate::outdir::record_date;
 
 fn sha256_hex(path: &Path) -> Result<String, JobError> {
     let bytes = std::fs::read(path).map_err(|e| JobError::Output {

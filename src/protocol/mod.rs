@@ -5,7 +5,8 @@
 //! the strict checks a host applies to every device line after its LRC
 //! ([`grammar::decode_device_strict`], [`codec::Reply::check_grammar`]). The transcripts
 //! in `firmware-protocol/transcripts/` are replayed against the codec and the simulator
-//! by `tests/protocol_transcripts.rs`.
+//! by `tests/protocol_transcripts.rs`. [`motion`] is the stage's motion law, shared by
+//! the host driver and the simulated firmware.
 
 pub mod codec;
 #[cfg(test)]
@@ -13,6 +14,7 @@ mod codec_tests;
 pub mod grammar;
 #[cfg(test)]
 mod grammar_tests;
+pub mod motion;
 
 pub use codec::{
     Activity, Alert, Command, DecodeError, DeviceMessage, Flags, PROTOCOL_VERSION, Reason, Reply,

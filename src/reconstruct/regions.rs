@@ -10,19 +10,7 @@
 //!   part of the background that reaches into the boxes.
 //! * [`patch4`] – one 4-connected patch by breadth-first search; [`on_frame`].
 
-/// The in-frame 4-neighbours of pixel `k`.
-#[inline]
-pub fn neighbours4(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = (k % nx, k / nx);
-    [
-        (x > 0).then(|| k - 1),
-        (x + 1 < nx).then(|| k + 1),
-        (y > 0).then(|| k - nx),
-        (y + 1 < ny).then(|| k + nx),
-    ]
-    .into_iter()
-    .flatten()
-}
+pub use crate::grid::neighbours4;
 
 /// One 8-connected cluster.
 #[derive(Debug, Clone)]

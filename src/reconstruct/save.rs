@@ -31,7 +31,7 @@ pub fn save(job: &ReconstructJob, rec: &mut Reconstruction) -> Result<(), Recons
             files.push(r?);
         }
         if job.x3p {
-            let date = crate::calib::job::record_date();
+            let date = crate::outdir::record_date();
             let r = out.commit("height.x3p", |p| {
                 export::write_x3p(p, h, &date, "oneshot-brdf height map")
             });

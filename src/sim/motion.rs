@@ -2,16 +2,7 @@
 //! speed and acceleration limit (triangular when the move is too short to reach full
 //! speed), and a constant-deceleration stop. Positions in µsteps, times in seconds.
 
-/// Peak speed and total time (s) of a rest-to-rest move over `distance` µsteps under
-/// `v_max` and `a_max`: trapezoidal, or triangular when too short to reach `v_max`.
-pub fn trapezoid_peak_and_time(distance: f64, v_max: f64, a_max: f64) -> (f64, f64) {
-    let d = distance.abs();
-    if d * a_max >= v_max * v_max {
-        (v_max, d / v_max + v_max / a_max)
-    } else {
-        ((d * a_max).sqrt(), 2.0 * (d / a_max).sqrt())
-    }
-}
+pub use crate::protocol::motion::trapezoid_peak_and_time;
 
 /// One motion segment, starting at rest (moves) or at speed (stops).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -472,7 +472,7 @@ impl<T: Transport> Stage<T> {
     }
 
     fn move_budget(&self, st: &AxisState, distance: i64) -> Duration {
-        let (_, t) = crate::sim::motion::trapezoid_peak_and_time(
+        let (_, t) = crate::protocol::motion::trapezoid_peak_and_time(
             distance as f64,
             st.speed as f64,
             st.accel as f64,

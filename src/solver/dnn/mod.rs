@@ -187,7 +187,7 @@ fn max_distance_cells(p: &Problem) -> usize {
     let mut far = 0;
     while let Some(k) = q.pop_front() {
         far = far.max(d[k]);
-        for n in crate::reconstruct::regions::neighbours4(k, nx, ny) {
+        for n in crate::grid::neighbours4(k, nx, ny) {
             if d[n] == usize::MAX && p.cells[n] != Cell::Outside {
                 d[n] = d[k] + 1;
                 q.push_back(n);
