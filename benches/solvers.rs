@@ -5,7 +5,8 @@
 //!
 //! `cargo bench --bench solvers` runs every section (about 35 minutes on 2 cores, most of
 //! it the DNN's training); `-- numerical`, `-- dnn`, `-- stress`, `-- auto`, `-- e2e`
-//! run one (`auto`: the smoothness policy on rough, kinked and terraced fields).
+//! run one (`auto`: the smoothness policy on rough, kinked and terraced fields), and
+//! `-- outputs` the whole job's cost with each `--outputs` set at 2048².
 //! Writes `bench/solvers.csv` (numerical), `bench/dnn.csv` (DNN training curves),
 //! `bench/stress.csv`, `bench/auto.csv`, and the plot `bench/solvers.svg` from whichever CSVs exist.
 //! `DNN_ITERS=64:20000,128:5000,256:2000` sets the DNN's iterations per grid size;
@@ -17,6 +18,8 @@ mod auto;
 mod dnn;
 #[path = "solvers/e2e.rs"]
 mod e2e;
+#[path = "solvers/outputs.rs"]
+mod outputs;
 #[path = "solvers/plot.rs"]
 mod plot;
 #[path = "solvers/stress.rs"]
@@ -43,7 +46,7 @@ fn main() {
     env_logger::init();
     std::fs::create_dir_all("bench").ok();
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let all = !["numerical", "dnn", "stress", "auto", "e2e"]
+    let all = !["numerical", "dnn", "stress", "auto", "e2e", "outputs"]
         .iter()
         .any(|s| args.iter().any(|a| a == s));
     let want = |s: &str| all || args.iter().any(|a| a == s);
@@ -64,6 +67,9 @@ fn main() {
     }
     if want("e2e") {
         e2e::run();
+    }
+    if want("outputs") {
+        outputs::run();
     }
 }
 

@@ -6,6 +6,7 @@ use oneshot_brdf::reconstruct::batch::{BatchOptions, BatchReport, expand_inputs,
 use oneshot_brdf::reconstruct::height::{Pin, Polarity};
 use oneshot_brdf::reconstruct::input::parse_pixel_size_um;
 use oneshot_brdf::reconstruct::job::{AngleKind, AngleUnit, ProgressHook, ReconstructJob, Source};
+use oneshot_brdf::reconstruct::save::Outputs;
 use oneshot_brdf::system::SystemDefinition;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -121,13 +122,19 @@ struct Args {
     /// The image is sRGB-encoded (decode before reading the hue).
     #[arg(long)]
     srgb: bool,
-    /// Do not write the PLY mesh.
+    /// Files to write, comma-separated: height (height.tiff), inclination
+    /// (inclination.tiff), png (the colour maps), x3p, gsf, ply (the mesh), profile
+    /// (profile.csv/.svg), or all; summary.json is always written. Fewer files, a faster
+    /// run: at 2048² the full set takes about as long to write as fmm2 takes to solve.
+    #[arg(long, value_name = "LIST", default_value = "all")]
+    outputs: String,
+    /// Do not write the PLY mesh (same as leaving ply out of --outputs).
     #[arg(long)]
     no_mesh: bool,
-    /// Do not write the Gwyddion Simple Field file height.gsf.
+    /// Do not write the Gwyddion Simple Field file height.gsf (same as leaving gsf out).
     #[arg(long)]
     no_gsf: bool,
-    /// Do not write the OpenGPS X3P file height.x3p.
+    /// Do not write the OpenGPS X3P file height.x3p (same as leaving x3p out).
     #[arg(long)]
     no_x3p: bool,
     /// Profile line X0,Y0:X1,Y1 in pixels (default: horizontal through the highest peak).
@@ -275,9 +282,13 @@ fn run(a: &Args, cancel: &AtomicBool) -> Result<Outcome, Failure> {
         inclination_only: a.inclination_only,
         flat_theta_deg: a.flat_theta_deg,
         max_memory_mib: a.max_memory_mib,
-        mesh: !a.no_mesh,
-        gsf: !a.no_gsf,
-        x3p: !a.no_x3p,
+        outputs: {
+            let mut o = Outputs::parse(&a.outputs)?;
+            o.ply &= !a.no_mesh;
+            o.gsf &= !a.no_gsf;
+            o.x3p &= !a.no_x3p;
+            o
+        },
         profile: a.profile.as_deref().map(parse_line).transpose()?,
         solver_progress: None,
         force: a.force,

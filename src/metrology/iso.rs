@@ -1,5 +1,5 @@
 //! ISO 25178-2 areal height parameters of a height map, after removing the
-//! least-squares plane (solved with nalgebra) from the valid points.
+//! least-squares plane (its normal equations solved with nalgebra) from the valid points.
 //!
 //! With `z` the levelled heights over the n valid points:
 //! `Sa = mean|z|`, `Sq = √mean(z²)`, `Sp = max z`, `Sv = |min z|` (**sign convention:
@@ -32,50 +32,97 @@ pub struct IsoHeight {
     pub n: usize,
 }
 
+/// Sums of one pass over rows, combined across threads.
+#[derive(Clone, Copy, Default)]
+struct Sums {
+    n: usize,
+    m: [f64; 9],
+    lo: f64,
+    hi: f64,
+}
+
+impl Sums {
+    fn add(mut self, o: Sums) -> Sums {
+        self.n += o.n;
+        for (a, b) in self.m.iter_mut().zip(o.m) {
+            *a += b;
+        }
+        self.lo = self.lo.min(o.lo);
+        self.hi = self.hi.max(o.hi);
+        self
+    }
+
+    fn empty() -> Sums {
+        Sums {
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+            ..Default::default()
+        }
+    }
+}
+
 /// Parameters over the rectangle `[x0, x1] × [y0, y1]` (inclusive) of `h`, NaN skipped;
-/// `None` with fewer than 3 valid points.
+/// `None` with fewer than 3 valid points. Two passes over the rows, in parallel: the
+/// plane's normal equations (coordinates centred on the rectangle for conditioning),
+/// then the moments of the levelled heights.
 pub fn iso_height(h: &Grid<f64>, x0: usize, y0: usize, x1: usize, y1: usize) -> Option<IsoHeight> {
-    let pts: Vec<(f64, f64, f64)> = (y0..=y1.min(h.ny() - 1))
-        .flat_map(|j| (x0..=x1.min(h.nx() - 1)).map(move |i| (i, j)))
-        .filter_map(|(i, j)| {
-            let z = *h.get(i, j);
-            z.is_finite().then(|| (h.x_um(i), h.y_um(j), z))
-        })
-        .collect();
-    let n = pts.len();
+    use rayon::prelude::*;
+    let (x1, y1) = (x1.min(h.nx() - 1), y1.min(h.ny() - 1));
+    let (cx, cy) = (
+        0.5 * (h.x_um(x0) + h.x_um(x1)),
+        0.5 * (h.y_um(y0) + h.y_um(y1)),
+    );
+    let rows = |f: &(dyn Fn(f64, f64, f64, &mut Sums) + Sync)| {
+        (y0..=y1)
+            .into_par_iter()
+            .fold(Sums::empty, |mut acc, j| {
+                let y = h.y_um(j) - cy;
+                for i in x0..=x1 {
+                    let z = *h.get(i, j);
+                    if z.is_finite() {
+                        f(h.x_um(i) - cx, y, z, &mut acc);
+                    }
+                }
+                acc
+            })
+            .reduce(Sums::empty, Sums::add)
+    };
+    let s = rows(&|x, y, z, a| {
+        a.n += 1;
+        for (k, v) in [x, y, z, x * x, x * y, y * y, x * z, y * z]
+            .into_iter()
+            .enumerate()
+        {
+            a.m[k] += v;
+        }
+    });
+    let n = s.n;
     if n < 3 {
         return None;
     }
-    // Normal equations of z = a + b·x + c·y, centred for conditioning.
-    let (mx, my) = (
-        pts.iter().map(|p| p.0).sum::<f64>() / n as f64,
-        pts.iter().map(|p| p.1).sum::<f64>() / n as f64,
-    );
-    let mut ata = Matrix3::zeros();
-    let mut atb = Vector3::zeros();
-    for &(x, y, z) in &pts {
-        let r = Vector3::new(1.0, x - mx, y - my);
-        ata += r * r.transpose();
-        atb += r * z;
-    }
-    let coef = ata
+    let [sx, sy, sz, sxx, sxy, syy, sxz, syz, _] = s.m;
+    let nf = n as f64;
+    let ata = Matrix3::new(nf, sx, sy, sx, sxx, sxy, sy, sxy, syy);
+    let atb = Vector3::new(sz, sxz, syz);
+    let c = ata
         .lu()
         .solve(&atb)
-        .unwrap_or_else(|| Vector3::new(pts.iter().map(|p| p.2).sum::<f64>() / n as f64, 0.0, 0.0));
-    let z: Vec<f64> = pts
-        .iter()
-        .map(|&(x, y, z)| z - (coef[0] + coef[1] * (x - mx) + coef[2] * (y - my)))
-        .collect();
-    let nf = n as f64;
-    let sa = z.iter().map(|v| v.abs()).sum::<f64>() / nf;
-    let sq = (z.iter().map(|v| v * v).sum::<f64>() / nf).sqrt();
-    let sp = z.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let sv = -z.iter().copied().fold(f64::INFINITY, f64::min);
+        .unwrap_or_else(|| Vector3::new(sz / nf, 0.0, 0.0));
+    let r = rows(&|x, y, z, a| {
+        let v = z - (c[0] + c[1] * x + c[2] * y);
+        let v2 = v * v;
+        a.m[0] += v.abs();
+        a.m[1] += v2;
+        a.m[2] += v2 * v;
+        a.m[3] += v2 * v2;
+        a.lo = a.lo.min(v);
+        a.hi = a.hi.max(v);
+    });
+    let sa = r.m[0] / nf;
+    let sq = (r.m[1] / nf).sqrt();
+    let (sp, sv) = (r.hi, -r.lo);
     let (ssk, sku) = if sq > 0.0 {
-        (
-            z.iter().map(|v| v.powi(3)).sum::<f64>() / nf / sq.powi(3),
-            z.iter().map(|v| v.powi(4)).sum::<f64>() / nf / sq.powi(4),
-        )
+        (r.m[2] / nf / sq.powi(3), r.m[3] / nf / sq.powi(4))
     } else {
         (0.0, 0.0)
     };

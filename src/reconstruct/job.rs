@@ -90,12 +90,8 @@ pub struct ReconstructJob {
     pub flat_theta_deg: f64,
     /// Refuse inputs needing more memory than this, MiB.
     pub max_memory_mib: u64,
-    /// Write the PLY mesh.
-    pub mesh: bool,
-    /// Write `height.gsf`.
-    pub gsf: bool,
-    /// Write `height.x3p`.
-    pub x3p: bool,
+    /// The files to write (`summary.json` always).
+    pub outputs: crate::reconstruct::save::Outputs,
     /// Profile line `[x0, y0, x1, y1]` in pixels; through the highest peak when `None`.
     pub profile: Option<[f64; 4]>,
     /// Training progress of an iterative solver (the DNN), e.g. for a progress bar;
