@@ -21,6 +21,7 @@ use tiff::tags::Tag;
 
 /// Why an image could not be read or written.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ImageIoError {
     /// Opening or writing the file failed.
     #[error("{path}: {source}")]

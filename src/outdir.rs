@@ -57,6 +57,26 @@ fn io(path: &Path, source: std::io::Error) -> OutDirError {
     }
 }
 
+/// A file writer's failure (a plot, a CSV), with the file it was writing.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {msg}")]
+pub struct WriteError {
+    /// The file.
+    pub path: String,
+    /// What went wrong (the drawing or encoding library's message).
+    pub msg: String,
+}
+
+impl WriteError {
+    /// Wraps a library's error for `path`.
+    pub fn new(path: &Path, e: impl std::fmt::Display) -> Self {
+        Self {
+            path: path.display().to_string(),
+            msg: e.to_string(),
+        }
+    }
+}
+
 /// The temporary name of `path` while it is written.
 fn temp_name(path: &Path) -> PathBuf {
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");

@@ -20,6 +20,7 @@ pub const MAX_SCENE_PIXELS: usize = 100_000_000;
 
 /// Why a scene is unusable.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SceneError {
     /// The file could not be read.
     #[error("cannot read scene file {path}: {source}")]

@@ -17,6 +17,7 @@ use std::time::Instant;
 /// Why a simulation failed; every variant is a problem with the user's input or output
 /// location (exit code 2).
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SimulateError {
     /// The system definition is unusable.
     #[error(transparent)]

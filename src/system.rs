@@ -13,6 +13,7 @@ use std::path::Path;
 
 /// Why a system definition could not be used.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SystemError {
     /// The file could not be read.
     #[error("cannot read system definition {path}: {source}")]

@@ -283,7 +283,7 @@ fn run(a: &Args, cancel: &AtomicBool) -> Result<Outcome, Failure> {
         flat_theta_deg: a.flat_theta_deg,
         max_memory_mib: a.max_memory_mib,
         outputs: {
-            let mut o = Outputs::parse(&a.outputs)?;
+            let mut o = Outputs::parse(&a.outputs).map_err(|e| e.to_string())?;
             o.ply &= !a.no_mesh;
             o.gsf &= !a.no_gsf;
             o.x3p &= !a.no_x3p;

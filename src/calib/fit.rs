@@ -23,6 +23,7 @@ use std::collections::BTreeMap;
 
 /// Why a sweep cannot be fitted.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum FitError {
     /// Unwrapping failed.
     #[error(transparent)]

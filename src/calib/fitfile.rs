@@ -140,6 +140,7 @@ pub struct FitFile {
 
 /// Why a fit file is unusable.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum FitFileError {
     /// Cannot read.
     #[error("cannot read calibration {path}: {source}")]

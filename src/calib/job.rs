@@ -26,6 +26,7 @@ use std::time::Duration;
 
 /// Why a calibration job failed.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum JobError {
     /// The sweep failed.
     #[error(transparent)]

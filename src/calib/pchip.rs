@@ -21,6 +21,7 @@ pub struct MonotoneCubic {
 
 /// Why knots cannot make a monotone curve.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum PchipError {
     /// Fewer than two knots.
     #[error("need at least two knots, got {0}")]

@@ -3,13 +3,14 @@
 
 use crate::calib::fit::SampleResidual;
 use crate::calib::fitfile::FitFile;
+use crate::outdir::WriteError;
 use plotters::prelude::*;
 use std::path::Path;
 
 /// Writes the plot; errors are returned as text (the plot is a convenience).
-pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Result<(), String> {
+pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Result<(), WriteError> {
     let root = SVGBackend::new(path, (900, 700)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(|e| WriteError::new(path, e))?;
     let (top, bottom) = root.split_vertically(440);
     let th_max = samples.iter().map(|s| s.theta_deg).fold(0.1, f64::max);
     let u_max = samples.iter().map(|s| s.u_deg).fold(1.0, f64::max);
@@ -22,12 +23,12 @@ pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Resul
         .x_label_area_size(36)
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..th_max * 1.02, 0.0..u_max * 1.05)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| WriteError::new(path, e))?;
     c.configure_mesh()
         .x_desc("θ (degrees)")
         .y_desc("u (hue degrees)")
         .draw()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| WriteError::new(path, e))?;
     c.draw_series(samples.iter().map(|s| {
         Circle::new(
             (s.theta_deg, s.u_deg),
@@ -39,7 +40,7 @@ pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Resul
             },
         )
     }))
-    .map_err(|e| e.to_string())?
+    .map_err(|e| WriteError::new(path, e))?
     .label("measured")
     .legend(|(x, y)| Circle::new((x, y), 3, BLUE.filled()));
     let curve: Vec<(f64, f64)> = fit
@@ -50,14 +51,14 @@ pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Resul
         .map(|(&t, &u)| (t, u))
         .collect();
     c.draw_series(LineSeries::new(curve, RED.stroke_width(1)))
-        .map_err(|e| e.to_string())?
+        .map_err(|e| WriteError::new(path, e))?
         .label("fit (monotone cubic)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
     c.configure_series_labels()
         .border_style(BLACK)
         .background_style(WHITE)
         .draw()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| WriteError::new(path, e))?;
     let live: Vec<&SampleResidual> = samples.iter().filter(|s| s.live).collect();
     let r_max = live
         .iter()
@@ -70,16 +71,16 @@ pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Resul
         .x_label_area_size(36)
         .y_label_area_size(60)
         .build_cartesian_2d(0.0..th_max * 1.02, -r_max..r_max)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| WriteError::new(path, e))?;
     r.configure_mesh()
         .x_desc("θ (degrees)")
         .y_desc("residual (millidegrees)")
         .draw()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| WriteError::new(path, e))?;
     r.draw_series(
         live.iter()
             .map(|s| Circle::new((s.theta_deg, s.residual_deg * 1e3), 2, BLUE.filled())),
     )
-    .map_err(|e| e.to_string())?;
-    root.present().map_err(|e| e.to_string())
+    .map_err(|e| WriteError::new(path, e))?;
+    root.present().map_err(|e| WriteError::new(path, e))
 }

@@ -26,6 +26,7 @@ use std::time::{Duration, Instant};
 
 /// Why a frame could not be had.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum CaptureError {
     /// The command could not start.
     #[error("camera command `{cmd}` could not start: {source}")]

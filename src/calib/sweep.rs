@@ -48,6 +48,7 @@ pub struct SweepPlan {
 
 /// Why a sweep stopped.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SweepError {
     /// Bad plan.
     #[error("sweep plan: {0}")]

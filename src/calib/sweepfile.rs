@@ -116,6 +116,7 @@ impl SweepRow {
 
 /// Why a sweep file is unusable.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum SweepFileError {
     /// I/O.
     #[error("{path}: {source}")]

@@ -41,6 +41,7 @@ pub struct Unwrapped {
 
 /// Why a sweep cannot be unwrapped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum UnwrapError {
     /// Too few valid samples.
     #[error(

@@ -36,6 +36,21 @@ pub struct VerifyReport {
     pub max_deg: f64,
 }
 
+/// Why a verification run failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum VerifyError {
+    /// The simulated stage could not start or be opened.
+    #[error("simulated stage: {0}")]
+    Simulator(#[source] std::io::Error),
+    /// The stage failed.
+    #[error(transparent)]
+    Stage(#[from] crate::stage::StageError),
+    /// The simulated camera failed.
+    #[error(transparent)]
+    Capture(#[from] crate::calib::source::CaptureError),
+}
+
 /// Measures held-out tilts `alphas_deg` on a fresh simulated stage and camera (seed
 /// `seed`, camera `camera`, frame `w×h`), through `fit`.
 pub fn verify_on_simulator(
@@ -45,7 +60,7 @@ pub fn verify_on_simulator(
     camera: CameraConfig,
     w: usize,
     h: usize,
-) -> Result<VerifyReport, String> {
+) -> Result<VerifyReport, VerifyError> {
     let sim = SimServer::start(
         SimConfig {
             seed,
@@ -53,11 +68,11 @@ pub fn verify_on_simulator(
         },
         Arc::new(ScaledClock::new(400.0)),
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(VerifyError::Simulator)?;
     let t = SerialTransport::open(sim.path().to_str().unwrap_or_default(), 115_200)
-        .map_err(|e| e.to_string())?;
-    let mut stage = Stage::connect(t, StageConfig::default()).map_err(|e| e.to_string())?;
-    stage.home(1).map_err(|e| e.to_string())?;
+        .map_err(VerifyError::Simulator)?;
+    let mut stage = Stage::connect(t, StageConfig::default())?;
+    stage.home(1)?;
     let handle = sim.handle().clone();
     let mut cam = SimCamera::new(
         &fit.system,
@@ -71,13 +86,9 @@ pub fn verify_on_simulator(
     let roi = HueRoi::default();
     let mut samples = Vec::new();
     for (k, &alpha) in alphas_deg.iter().enumerate() {
-        stage.move_to_deg(1, alpha).map_err(|e| e.to_string())?;
+        stage.move_to_deg(1, alpha)?;
         let truth = 2.0 * sim.handle().true_tilt_deg(1);
-        let fh = frame_hue(
-            &cam.capture(alpha, 1 << 40 | k as u64)
-                .map_err(|e| e.to_string())?,
-            &roi,
-        );
+        let fh = frame_hue(&cam.capture(alpha, 1 << 40 | k as u64)?, &roi);
         let predicted_u = cal.u_of_theta_deg(2.0 * alpha);
         let base = (cal.origin_deg - fh.hue_deg).rem_euclid(360.0);
         let u = base + 360.0 * ((predicted_u - base) / 360.0).round();

@@ -3,6 +3,7 @@
 //! and as an SVG plot.
 
 use crate::grid::Grid;
+use crate::outdir::WriteError;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -38,20 +39,23 @@ fn bilinear(h: &Grid<f64>, x: f64, y: f64) -> f64 {
 }
 
 /// Writes the samples as CSV (`distance_um,height_um`, NaN where invalid).
-pub fn write_profile_csv(path: &Path, samples: &[(f64, f64)]) -> Result<(), String> {
-    let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let e = |e: csv::Error| format!("{}: {e}", path.display());
+pub fn write_profile_csv(path: &Path, samples: &[(f64, f64)]) -> Result<(), WriteError> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| WriteError::new(path, e))?;
+    let e = |e: csv::Error| WriteError::new(path, e);
     w.write_record(["distance_um", "height_um"]).map_err(e)?;
     for (d, h) in samples {
         w.write_record([format!("{d:.4}"), format!("{h:.6}")])
             .map_err(e)?;
     }
-    w.flush()
-        .map_err(|err| format!("{}: {err}", path.display()))
+    w.flush().map_err(|err| WriteError::new(path, err))
 }
 
 /// Plots the samples as SVG.
-pub fn write_profile_svg(svg: &Path, samples: &[(f64, f64)], label: &str) -> Result<(), String> {
+pub fn write_profile_svg(
+    svg: &Path,
+    samples: &[(f64, f64)],
+    label: &str,
+) -> Result<(), WriteError> {
     let finite: Vec<(f64, f64)> = samples
         .iter()
         .copied()
@@ -64,22 +68,22 @@ pub fn write_profile_svg(svg: &Path, samples: &[(f64, f64)], label: &str) -> Res
     let xmax = samples.last().map_or(1.0, |p| p.0).max(1e-3);
     {
         let root = SVGBackend::new(svg, (900, 400)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(|e| WriteError::new(svg, e))?;
         let mut c = ChartBuilder::on(&root)
             .caption(format!("Height profile {label}"), ("sans-serif", 18))
             .margin(12)
             .x_label_area_size(36)
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..xmax, (lo - pad)..(hi + pad))
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| WriteError::new(svg, e))?;
         c.configure_mesh()
             .x_desc("distance (µm)")
             .y_desc("height (µm)")
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| WriteError::new(svg, e))?;
         c.draw_series(LineSeries::new(finite, BLUE.stroke_width(2)))
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+            .map_err(|e| WriteError::new(svg, e))?;
+        root.present().map_err(|e| WriteError::new(svg, e))?;
     }
     Ok(())
 }

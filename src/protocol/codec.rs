@@ -278,6 +278,7 @@ pub enum DeviceMessage {
 
 /// Why bytes are not a valid message.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum DecodeError {
     /// Longer than [`MAX_LINE`].
     #[error("line longer than {MAX_LINE} bytes")]

@@ -97,6 +97,7 @@ pub struct HeightResult {
 
 /// Why heights could not be computed.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum HeightError {
     /// No background.
     #[error(

@@ -7,6 +7,7 @@ use std::path::Path;
 
 /// Why an input is unusable.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum InputError {
     /// Cannot read.
     #[error("cannot read {path}: {msg}")]

@@ -113,6 +113,7 @@ impl std::fmt::Debug for ProgressHook {
 
 /// Why a reconstruction failed; `exit_code` is 2 for bad input.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ReconstructError {
     /// Bad image.
     #[error(transparent)]

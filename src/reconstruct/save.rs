@@ -43,6 +43,13 @@ impl Default for Outputs {
     }
 }
 
+/// An `--outputs` name that is not one of [`OUTPUT_NAMES`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "--outputs: unknown output {0:?}; choose from height, inclination, png, x3p, gsf, ply, profile, summary or all"
+)]
+pub struct UnknownOutput(pub String);
+
 /// The names `--outputs` accepts.
 pub const OUTPUT_NAMES: [&str; 8] = [
     "height",
@@ -68,7 +75,7 @@ impl Outputs {
     };
 
     /// Parses a comma-separated list of [`OUTPUT_NAMES`] (`all` for every file).
-    pub fn parse(list: &str) -> Result<Self, String> {
+    pub fn parse(list: &str) -> Result<Self, UnknownOutput> {
         let mut o = Outputs {
             height: false,
             inclination: false,
@@ -89,12 +96,7 @@ impl Outputs {
                 "ply" | "mesh" => o.ply = true,
                 "profile" => o.profile = true,
                 "summary" => {}
-                other => {
-                    return Err(format!(
-                        "--outputs: unknown output {other:?}; choose from {} or all",
-                        OUTPUT_NAMES.join(", ")
-                    ));
-                }
+                other => return Err(UnknownOutput(other.to_string())),
             }
         }
         Ok(o)

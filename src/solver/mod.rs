@@ -107,6 +107,7 @@ pub struct Solution {
 
 /// Why a problem cannot be solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum SolverError {
     /// Sizes disagree.
     #[error("slope and cell arrays must both have {0} entries")]

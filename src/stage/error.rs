@@ -5,6 +5,7 @@ use crate::protocol::codec::{Flags, PROTOCOL_VERSION, Reason};
 
 /// Why the stage could not do what was asked; each message says what to check.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum StageError {
     /// Nothing came back.
     #[error(
