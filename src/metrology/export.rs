@@ -185,8 +185,10 @@ pub fn write_x3p(
     Ok(())
 }
 
-/// Reads an X3P written by [`write_x3p`] (float Z, incremental axes) back, checking both
-/// MD5 checksums: heights in µm.
+/// Reads an X3P of incremental X and Y axes (as [`write_x3p`] and other tools write
+/// them) with Z stored as int16, int32, float32 or float64 (`DataType` I, L, F, D) and
+/// scaled by the Z axis' `Increment` and `Offset`, checking both MD5 checksums (in
+/// either case): heights in µm.
 pub fn read_x3p(path: &Path) -> Result<Grid<f64>, ExportError> {
     let file = std::fs::File::open(path).map_err(|e| err(path, e))?;
     let mut z = zip::ZipArchive::new(file).map_err(|e| err(path, e))?;
@@ -200,36 +202,63 @@ pub fn read_x3p(path: &Path) -> Result<Grid<f64>, ExportError> {
     };
     let xml = String::from_utf8(read("main.xml")?).map_err(|e| err(path, e))?;
     let sum = String::from_utf8(read("md5checksum.hex")?).map_err(|e| err(path, e))?;
-    if !sum.starts_with(&md5_hex(xml.as_bytes())) {
+    let same_md5 = |a: &str, b: &str| a.trim().eq_ignore_ascii_case(b.trim());
+    let listed = sum.split_whitespace().next().unwrap_or("");
+    if !same_md5(listed, &md5_hex(xml.as_bytes())) {
         return Err(err(path, "md5checksum.hex does not match main.xml"));
     }
-    let tag = |t: &str| -> Option<String> {
-        let a = xml.find(&format!("<{t}>"))? + t.len() + 2;
-        let b = xml[a..].find(&format!("</{t}>"))? + a;
-        Some(xml[a..b].trim().to_string())
+    let tag_in = |within: &str, t: &str| -> Option<String> {
+        let a = within.find(&format!("<{t}>"))? + t.len() + 2;
+        let b = within[a..].find(&format!("</{t}>"))? + a;
+        Some(within[a..b].trim().to_string())
     };
+    let tag = |t: &str| tag_in(&xml, t);
+    let num = |within: &str, t: &str| tag_in(within, t).and_then(|v| v.parse::<f64>().ok());
     let nx: usize = tag("SizeX")
         .and_then(|v| v.parse().ok())
         .ok_or_else(|| err(path, "SizeX missing"))?;
     let ny: usize = tag("SizeY")
         .and_then(|v| v.parse().ok())
         .ok_or_else(|| err(path, "SizeY missing"))?;
-    let inc: f64 = tag("Increment")
-        .and_then(|v| v.parse().ok())
-        .ok_or_else(|| err(path, "Increment missing"))?;
+    let cx = tag("CX").ok_or_else(|| err(path, "CX axis missing"))?;
+    let cz = tag("CZ").ok_or_else(|| err(path, "CZ axis missing"))?;
+    let inc = num(&cx, "Increment").ok_or_else(|| err(path, "CX Increment missing"))?;
+    // Heights: z = Offset + Increment · stored value, in metres (ISO 5436-2).
+    let (z_inc, z_off) = (
+        num(&cz, "Increment").unwrap_or(1.0),
+        num(&cz, "Offset").unwrap_or(0.0),
+    );
     let data = read("bindata/data.bin")?;
-    if tag("MD5ChecksumPointData").as_deref() != Some(md5_hex(&data).as_str()) {
+    let md5 = tag("MD5ChecksumPointData").unwrap_or_default();
+    if !same_md5(&md5, &md5_hex(&data)) {
         return Err(err(path, "point data MD5 mismatch"));
     }
-    if data.len() != nx * ny * 4 {
-        return Err(err(
-            path,
-            "data.bin size does not match SizeX·SizeY float32",
-        ));
+    let kind = tag_in(&cz, "DataType").unwrap_or_else(|| "F".into());
+    let width = match kind.as_str() {
+        "I" => 2,
+        "L" | "F" => 4,
+        "D" => 8,
+        other => {
+            return Err(err(
+                path,
+                format!("CZ DataType {other:?} is not I, L, F or D"),
+            ));
+        }
+    };
+    if data.len() != nx * ny * width {
+        return Err(err(path, "data.bin size does not match SizeX·SizeY values"));
     }
+    let value = |c: &[u8]| -> f64 {
+        match kind.as_str() {
+            "I" => i16::from_le_bytes([c[0], c[1]]) as f64,
+            "L" => i32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64,
+            "F" => f32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64,
+            _ => f64::from_le_bytes(c.try_into().expect("8 bytes")),
+        }
+    };
     let vals = data
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes(c.try_into().expect("4")) as f64 * 1e6)
+        .chunks_exact(width)
+        .map(|c| (z_off + z_inc * value(c)) * 1e6)
         .collect();
     Grid::from_vec(nx, ny, inc * 1e6, vals).ok_or_else(|| err(path, "size"))
 }
