@@ -150,6 +150,12 @@ impl FrameSource for SimCamera {
     }
 }
 
+/// `s` as one POSIX shell word: single-quoted, with each `'` written as `'\''`, so a
+/// path with spaces or shell characters reaches the command unchanged.
+pub fn shell_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
 /// The process group of the capture command now running (0: none).
 static ACTIVE_GROUP: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
 
@@ -183,8 +189,9 @@ pub struct CommandCamera {
 }
 
 impl CommandCamera {
-    /// `template` gets `{angle}` (degrees) and `{path}` (where to write the image)
-    /// substituted and runs under `sh -c`; frames go to `dir`.
+    /// `template` gets `{angle}` (degrees) and `{path}` (where to write the image, as
+    /// one shell-quoted word: do not quote it again) substituted and runs under `sh -c`;
+    /// frames go to `dir`.
     pub fn new(template: &str, dir: &Path, timeout: Duration, srgb: bool) -> Self {
         Self {
             template: template.to_string(),
@@ -231,7 +238,7 @@ impl FrameSource for CommandCamera {
         let cmd = self
             .template
             .replace("{angle}", &format!("{angle_deg:.6}"))
-            .replace("{path}", &path.display().to_string());
+            .replace("{path}", &shell_quote(&path.display().to_string()));
         let mut child = Command::new("sh")
             .arg("-c")
             .arg(&cmd)
@@ -367,4 +374,21 @@ pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestEntry>, CaptureError> {
         return Err(bad(0, "lists no frames".into()));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quoted_paths_reach_the_shell_unchanged() {
+        for p in ["/tmp/a b/frame-1.png", "/tmp/it's/$HOME;rm x", "plain"] {
+            let out = Command::new("sh")
+                .arg("-c")
+                .arg(format!("printf %s {}", shell_quote(p)))
+                .output()
+                .unwrap();
+            assert_eq!(String::from_utf8_lossy(&out.stdout), p);
+        }
+    }
 }
