@@ -40,28 +40,39 @@ pub fn run() {
     let img = Renderer::new(&sys, CameraConfig::default()).render(&fields.theta_rad, 1);
     let fit = FitFile::load(std::path::Path::new("calib-data/calibration/fit.json")).unwrap();
     let cal = fit.calibration();
-    let solver = by_name(oneshot_brdf::solver::DEFAULT_SOLVER).unwrap();
     let (t_angle, am) = time_best(3, || angle_map(&img, &cal, &HueMapParams::default()));
     let pol = |_: usize, _: &[usize]| Polarity::Bump;
-    let (t_height, hr) = time_best(3, || {
-        heights(
-            &am.theta_deg,
-            &HeightParams {
-                flat_theta_deg: 0.0,
-                solver: solver.as_ref(),
-                polarity: &pol,
-                margin_px: 2,
-                pins: &[],
-            },
-        )
-        .unwrap()
-    });
     println!(
-        "  coverage {:.1} %, {} features: hue→θ {:.0} ms, heights {:.0} ms, total {:.0} ms",
+        "  coverage {:.1} %, hue→θ {:.0} ms",
         cover * 100.0,
-        hr.features.len(),
-        t_angle * 1e3,
-        t_height * 1e3,
-        (t_angle + t_height) * 1e3
+        t_angle * 1e3
     );
+    let mut first = None;
+    for name in [oneshot_brdf::solver::IMAGE_SOLVER, "fmm2dc2"] {
+        let solver = by_name(name).unwrap();
+        let (t_height, hr) = time_best(3, || {
+            heights(
+                &am.theta_deg,
+                &HeightParams {
+                    flat_theta_deg: 0.0,
+                    solver: solver.as_ref(),
+                    polarity: &pol,
+                    margin_px: 2,
+                    pins: &[],
+                },
+            )
+            .unwrap()
+        });
+        let total = t_angle + t_height;
+        let ratio = first.map_or(String::new(), |f: f64| {
+            format!(", {:.2}× the default's total", total / f)
+        });
+        first.get_or_insert(total);
+        println!(
+            "  {name}: {} features, heights {:.0} ms, total {:.0} ms{ratio}",
+            hr.features.len(),
+            t_height * 1e3,
+            total * 1e3
+        );
+    }
 }

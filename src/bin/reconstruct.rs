@@ -91,8 +91,9 @@ struct Args {
     /// Output folder.
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: PathBuf,
-    /// Height solver: auto (per feature, fmm2dc2 where the field is smooth, fmm2 where
-    /// it is rough, kinked, terraced or noisy: never measurably worse than fmm2), fmm2dcN (N = 1-10 defect corrections), fmm2, fmm1,
+    /// Height solver: auto (camera images: fmm2, the θ noise bounds the accuracy; angle
+    /// fields: per feature, fmm2dc2 where the field is smooth, fmm2 where it is rough,
+    /// kinked, terraced or noisy, at most 1.08× fmm2's error in the benchmark), fmm2dcN (N = 1-10 defect corrections), fmm2, fmm1,
     /// fsm1, msfm1-2, and
     /// the unstable third-order fmm3 and msfm3 (comparison only); dnn, the paper's
     /// network (20 000 Adam iterations, minutes per feature, a progress bar shows the

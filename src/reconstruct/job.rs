@@ -236,7 +236,12 @@ impl ReconstructJob {
 
     /// Runs the pipeline in memory.
     pub fn reconstruct(&self) -> Result<Reconstruction, ReconstructError> {
-        let name = self.solver.as_str();
+        // On camera images the θ noise bounds the accuracy where the defect correction
+        // no longer helps, and the end-to-end time needs the plain march: `auto` is fmm2.
+        let name = match (self.solver.as_str(), &self.source) {
+            ("auto", Source::Image { .. }) => crate::solver::IMAGE_SOLVER,
+            (n, _) => n,
+        };
         let hook = self.solver_progress.as_ref().map(|h| h.0.clone());
         let solver = by_name_with_progress(name, hook).ok_or_else(|| {
             ReconstructError::Usage(format!(

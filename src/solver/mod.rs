@@ -259,6 +259,11 @@ pub const SOLVER_NAMES: [&str; 11] = [
 /// kinked, terraced or noisy fields, camera images), so it is never measurably worse
 /// than `fmm2` (BENCHMARKS.md).
 pub const DEFAULT_SOLVER: &str = "auto";
+/// What `auto` means for camera images in `reconstruct`: the plain second-order march.
+/// θ from a camera carries noise that bounds the accuracy where the defect correction
+/// no longer pays (0.046 % against 0.041 % of the peak on the shipped convex sample, at
+/// three times the solve time), and the end-to-end time target needs its speed.
+pub const IMAGE_SOLVER: &str = "fmm2";
 
 #[cfg(test)]
 mod tests {
