@@ -94,5 +94,83 @@ fn main() {
             }
         }
     }
+    noisy_camera(&dir);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// With 4× the reference camera's noise (full well / 16, read noise × 4), the same
+/// sweep fitted by the interpolant (one sample per knot) and by the cross-validated
+/// smoothing fit, both checked on held-out tilts through the same noisy camera.
+fn noisy_camera(dir: &std::path::Path) {
+    use oneshot_brdf::calib::fit::{FitContext, Smoothing, fit_sweep};
+    use oneshot_brdf::calib::sweepfile::SweepFile;
+    let base = CameraConfig::default();
+    let noisy = CameraConfig {
+        full_well_e: base.full_well_e / 16.0,
+        read_noise_e: base.read_noise_e * 4.0,
+        ..base
+    };
+    let job = SweepJob {
+        port: PortChoice::Simulate {
+            time_scale: 400.0,
+            link: LinkFaults::default(),
+            motion: MotionFaults::default(),
+            params: Box::default(),
+        },
+        camera: CameraChoice::Sim {
+            width: 96,
+            height: 64,
+            config: noisy.clone(),
+        },
+        plan: SweepPlan {
+            from_deg: 0.0,
+            to_deg: 3.0,
+            step_deg: 0.01,
+            repeats: 1,
+            return_pass: false,
+            axis: 1,
+            discard: 0,
+        },
+        out_dir: dir.join("noisy"),
+        resume: false,
+        roi: HueRoi::default(),
+        system: SystemDefinition::default(),
+        seed: 3,
+        stage: StageConfig::default(),
+    };
+    job.run(&AtomicBool::new(false), |_, _, _, _| {})
+        .expect("sweep");
+    let rows = SweepFile::read(&job.out_dir.join("sweep.csv"), false)
+        .unwrap()
+        .rows;
+    println!("\n4x camera noise, 96x64 frame, sweep 0-3° by 0.01°:");
+    println!("| fit | samples per knot | held-out (CV) RMS | check RMS | check max |");
+    println!("|---|---|---|---|---|");
+    for (name, smoothing) in [
+        ("interpolant", Smoothing::Block(1)),
+        ("cross-validated smoothing", Smoothing::CrossValidated),
+    ] {
+        let ctx = FitContext {
+            system: SystemDefinition::default(),
+            camera: serde_json::Value::Null,
+            stage: serde_json::Value::Null,
+            date: "bench".into(),
+            sweep_sha256: String::new(),
+            smoothing,
+        };
+        let fit = fit_sweep(&rows, &ctx).expect("fit").fit;
+        let (lo, hi) = (fit.valid.theta_min_deg / 2.0, fit.valid.theta_max_deg / 2.0);
+        let alphas: Vec<f64> = (0..300)
+            .map(|k| 0.005 + 0.01 * k as f64)
+            .filter(|a| *a > lo + 0.0051 && *a < hi - 0.0051)
+            .collect();
+        let r = verify_on_simulator(&fit, &alphas, 7, noisy.clone(), 96, 64).unwrap();
+        println!(
+            "| {name} | {} | {:.5}° | {:.5}° | {:.5}° |",
+            fit.curve.block.unwrap_or(1),
+            fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN),
+            r.rms_deg,
+            r.max_deg
+        );
+    }
 }

@@ -225,10 +225,11 @@ fn run_fit(a: &FitArgs) -> Result<(), JobError> {
         );
     } else {
         println!(
-            "fit: {} samples, residual RMS {:.5}° max {:.5}° (θ); valid θ {:.4}°..{:.4}°, dead zone θ < {:.4}°",
+            "fit: {} samples, {} per knot; held-out residual RMS {:.5}° max {:.5}° (θ, 5-fold cross-validation); valid θ {:.4}°..{:.4}°, dead zone θ < {:.4}°",
             r.n,
-            r.rms_deg,
-            r.max_abs_deg,
+            out.fit.curve.block.unwrap_or(1),
+            r.heldout_rms_deg.unwrap_or(f64::NAN),
+            r.heldout_max_deg.unwrap_or(f64::NAN),
             out.fit.valid.theta_min_deg,
             out.fit.valid.theta_max_deg,
             out.fit.dead_zone.theta_max_deg
@@ -353,10 +354,10 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
         );
     } else {
         println!(
-            "measured {} frames; fit residual RMS {:.5}° max {:.5}° (θ); valid θ {:.4}°..{:.4}°, dead zone θ < {:.4}°",
+            "measured {} frames; held-out residual RMS {:.5}° max {:.5}° (θ, 5-fold cross-validation); valid θ {:.4}°..{:.4}°, dead zone θ < {:.4}°",
             report.measured,
-            report.residual_rms_deg,
-            report.residual_max_deg,
+            report.heldout_rms_deg,
+            report.heldout_max_deg,
             report.valid_theta_deg[0],
             report.valid_theta_deg[1],
             report.dead_zone_theta_deg

@@ -4,17 +4,18 @@
 //! 1. Repeats at one angle are combined by a circular mean weighted by `1/σ²`.
 //! 2. The hue is unwrapped along θ ([`crate::calib::unwrap`]); the central dead zone
 //!    and the outer plateau (where the hue stops changing) are cut off.
-//! 3. u(θ) is made non-decreasing by weighted isotonic regression (PAVA), which absorbs
-//!    single outliers, and tied blocks are merged into one knot.
-//! 4. θ(u) is the Fritsch–Carlson monotone cubic through the knots
-//!    ([`crate::calib::pchip`]), anchored at u = 0 on the dead zone's last angle.
+//! 3. θ(u) is a monotone smoothing fit ([`crate::calib::smooth`]): isotonic regression,
+//!    block means of the knots, the Fritsch–Carlson cubic through them, anchored at
+//!    u = 0 on the dead zone's last angle; the block (the smoothness) is chosen by
+//!    5-fold cross-validation ([`Smoothing::CrossValidated`], the default), or given.
 //!
-//! Reported: per-sample residuals, the local θ uncertainty `σ_u · dθ/du` from the hue
-//! noise, and the hysteresis between forward and return passes. θ = 2α in degrees.
+//! Reported: per-sample residuals (in-sample and held out), the held-out RMS and max,
+//! the local θ uncertainty `σ_u · dθ/du` from the hue noise, and the hysteresis between
+//! forward and return passes. θ = 2α in degrees.
 
 use crate::calib::fitfile::*;
-use crate::calib::isotonic::isotonic_increasing;
 use crate::calib::pchip::MonotoneCubic;
+use crate::calib::smooth::{Samples, smooth_fit};
 use crate::calib::sweepfile::{Pass, SweepRow};
 use crate::calib::unwrap::{HueSample, UnwrapError, unwrap_sweep};
 use crate::hue::unwrap_delta_deg;
@@ -42,6 +43,8 @@ pub struct SampleResidual {
     pub u_deg: f64,
     /// θ − fit(u), degrees.
     pub residual_deg: f64,
+    /// θ − fit(u) with the sample's fold left out of the fit (cross-validation), degrees.
+    pub heldout_deg: f64,
     /// Local θ uncertainty from the hue noise, degrees.
     pub sigma_theta_deg: f64,
     /// In the fitted range (false: dead zone or outer plateau).
@@ -70,6 +73,18 @@ pub struct FitContext {
     pub date: String,
     /// SHA-256 of the sweep file.
     pub sweep_sha256: String,
+    /// How smooth the curve is.
+    pub smoothing: Smoothing,
+}
+
+/// The smoothness of θ(u).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Smoothing {
+    /// Chosen by cross-validation (the default).
+    #[default]
+    CrossValidated,
+    /// Knots from blocks of this many samples (1: the interpolant).
+    Block(usize),
 }
 
 struct Combined {
@@ -134,25 +149,21 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
         .iter()
         .map(|s| 1.0 / s.sigma_deg.max(1e-4).powi(2))
         .collect();
-    let u_iso = isotonic_increasing(&uw.u_deg[a..b], &w);
-    // Knots: the dead zone's last angle at u = 0, then one knot per distinct fitted u.
-    let mut ku = vec![0.0];
-    let mut kt = vec![samples[a - 1].theta_deg];
-    let mut k = 0;
-    while k < u_iso.len() {
-        let mut j = k;
-        while j + 1 < u_iso.len() && u_iso[j + 1] <= u_iso[k] {
-            j += 1;
-        }
-        let th = theta[k..=j].iter().sum::<f64>() / (j - k + 1) as f64;
-        if u_iso[k] > *ku.last().expect("anchor") && th > *kt.last().expect("anchor") {
-            ku.push(u_iso[k]);
-            kt.push(th);
-        }
-        k = j + 1;
-    }
-    let curve = MonotoneCubic::new(ku.clone(), kt.clone())
-        .map_err(|e| FitError::Degenerate(e.to_string()))?;
+    let block = match ctx.smoothing {
+        Smoothing::CrossValidated => None,
+        Smoothing::Block(n) => Some(n),
+    };
+    let fitted = smooth_fit(
+        &Samples {
+            theta_deg: &theta,
+            u_deg: &uw.u_deg[a..b],
+            weight: &w,
+            anchor: (0.0, samples[a - 1].theta_deg),
+        },
+        block,
+    )
+    .map_err(|e| FitError::Degenerate(e.to_string()))?;
+    let (ku, kt, curve) = (fitted.u_deg, fitted.theta_deg, fitted.curve);
     let mut sig_sorted: Vec<f64> = samples.iter().map(|s| s.sigma_deg).collect();
     sig_sorted.sort_by(f64::total_cmp);
     let hue_sigma = sig_sorted[sig_sorted.len() / 2];
@@ -167,6 +178,11 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
                 u_deg: u,
                 residual_deg: if live {
                     s.theta_deg - curve.eval(u)
+                } else {
+                    f64::NAN
+                },
+                heldout_deg: if live {
+                    fitted.heldout_deg[i - a]
                 } else {
                     f64::NAN
                 },
@@ -185,6 +201,13 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
         .iter()
         .map(|r| r.residual_deg.abs())
         .fold(0.0, f64::max);
+    let held: Vec<f64> = live
+        .iter()
+        .map(|r| r.heldout_deg)
+        .filter(|v| v.is_finite())
+        .collect();
+    let heldout_rms = (held.iter().map(|v| v * v).sum::<f64>() / held.len().max(1) as f64).sqrt();
+    let heldout_max = held.iter().map(|v| v.abs()).fold(0.0, f64::max);
     let hysteresis = hysteresis_deg(rows, &up, &uw.u_deg, &pts, &curve);
     let sigma_knots: Vec<f64> = ku
         .iter()
@@ -201,6 +224,7 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
         },
         curve: Curve {
             kind: "pchip-fritsch-carlson".into(),
+            block: Some(fitted.block),
             u_deg: ku.clone(),
             theta_deg: kt.clone(),
             sigma_theta_deg: sigma_knots,
@@ -219,6 +243,8 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
             n: live.len(),
             rms_deg: rms,
             max_abs_deg: max_abs,
+            heldout_rms_deg: Some(heldout_rms),
+            heldout_max_deg: Some(heldout_max),
             hysteresis_deg: hysteresis,
         },
         noise: Noise {

@@ -48,6 +48,10 @@ pub struct HueSpec {
 pub struct Curve {
     /// Interpolation kind.
     pub kind: String,
+    /// Sweep samples averaged per knot (the smoothing; 1: through every sample); absent
+    /// in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub block: Option<usize>,
     /// Hue descent at the knots, degrees, strictly increasing.
     pub u_deg: Vec<f64>,
     /// θ at the knots, degrees, strictly increasing.
@@ -87,6 +91,13 @@ pub struct Residuals {
     pub rms_deg: f64,
     /// Largest |residual|.
     pub max_abs_deg: f64,
+    /// RMS of the held-out residuals (5-fold cross-validation), degrees; absent in
+    /// files written before it was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heldout_rms_deg: Option<f64>,
+    /// Largest held-out |residual|, degrees.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heldout_max_deg: Option<f64>,
     /// Mean θ difference between return and forward passes, when measured.
     pub hysteresis_deg: Option<f64>,
 }
@@ -365,6 +376,7 @@ mod tests {
             },
             curve: Curve {
                 kind: "pchip-fritsch-carlson".into(),
+                block: None,
                 u_deg: vec![0.0, 10.0, 30.0, 60.0],
                 theta_deg: vec![0.12, 0.2, 0.3, 0.4],
                 sigma_theta_deg: vec![0.0; 4],
@@ -383,6 +395,8 @@ mod tests {
                 n: 4,
                 rms_deg: 0.0,
                 max_abs_deg: 0.0,
+                heldout_rms_deg: None,
+                heldout_max_deg: None,
                 hysteresis_deg: None,
             },
             noise: Noise {

@@ -172,6 +172,10 @@ pub struct SweepReport {
     pub residual_rms_deg: f64,
     /// Fit residual max, θ degrees.
     pub residual_max_deg: f64,
+    /// Held-out (cross-validated) residual RMS, θ degrees.
+    pub heldout_rms_deg: f64,
+    /// Held-out residual max, θ degrees.
+    pub heldout_max_deg: f64,
     /// Valid θ range, degrees.
     pub valid_theta_deg: [f64; 2],
     /// Dead zone, θ degrees.
@@ -218,6 +222,7 @@ fn write_outputs(out: &FitOutcome, fit_path: &Path) -> Result<Vec<PathBuf>, JobE
         "theta_deg",
         "u_deg",
         "residual_deg",
+        "heldout_residual_deg",
         "sigma_theta_deg",
         "live",
     ])
@@ -227,6 +232,7 @@ fn write_outputs(out: &FitOutcome, fit_path: &Path) -> Result<Vec<PathBuf>, JobE
             format!("{:.6}", s.theta_deg),
             format!("{:.6}", s.u_deg),
             format!("{:.6e}", s.residual_deg),
+            format!("{:.6e}", s.heldout_deg),
             format!("{:.6e}", s.sigma_theta_deg),
             s.live.to_string(),
         ])
@@ -267,6 +273,7 @@ pub fn fit_sweep_file(
         stage: json("stage"),
         date: file.meta.get("date").cloned().unwrap_or_else(record_date),
         sweep_sha256: sha256_hex(sweep)?,
+        smoothing: Default::default(),
     };
     let out = fit_sweep(&file.rows, &ctx).map_err(|source| JobError::Fit {
         path: sweep.display().to_string(),
@@ -311,6 +318,7 @@ pub fn fit_frames_dir(
         stage: serde_json::Value::Null,
         date: record_date(),
         sweep_sha256: sha256_hex(&dir.join("frames.csv"))?,
+        smoothing: Default::default(),
     };
     let out = fit_sweep(&rows, &ctx).map_err(|source| JobError::Fit {
         path: dir.join("frames.csv").display().to_string(),
@@ -453,6 +461,8 @@ impl SweepJob {
             files,
             residual_rms_deg: out.fit.residuals.rms_deg,
             residual_max_deg: out.fit.residuals.max_abs_deg,
+            heldout_rms_deg: out.fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN),
+            heldout_max_deg: out.fit.residuals.heldout_max_deg.unwrap_or(f64::NAN),
             valid_theta_deg: [out.fit.valid.theta_min_deg, out.fit.valid.theta_max_deg],
             dead_zone_theta_deg: out.fit.dead_zone.theta_max_deg,
             driver: stage.stats().clone(),

@@ -15,6 +15,7 @@ pub mod isotonic;
 pub mod job;
 pub mod pchip;
 pub mod plot;
+pub mod smooth;
 pub mod source;
 pub mod sweep;
 pub mod sweepfile;

@@ -1,5 +1,6 @@
 //! SVG plot of a calibration: unwrapped hue descent against θ with the fitted curve,
-//! and the residuals, drawn with `plotters`.
+//! and the residuals (held out by cross-validation, and in the fit), drawn with
+//! `plotters`.
 
 use crate::calib::fit::SampleResidual;
 use crate::calib::fitfile::FitFile;
@@ -62,11 +63,16 @@ pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Resul
     let live: Vec<&SampleResidual> = samples.iter().filter(|s| s.live).collect();
     let r_max = live
         .iter()
-        .map(|s| s.residual_deg.abs() * 1e3)
+        .flat_map(|s| [s.residual_deg.abs() * 1e3, s.heldout_deg.abs() * 1e3])
+        .filter(|v| v.is_finite())
         .fold(1e-3, f64::max)
         * 1.2;
+    let caption = format!(
+        "Residuals θ − fit(u): held out (5-fold cross-validation, RMS {:.5}°) and in the fit",
+        fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN)
+    );
     let mut r = ChartBuilder::on(&bottom)
-        .caption("Residuals θ − fit(u)", ("sans-serif", 18))
+        .caption(caption, ("sans-serif", 16))
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(60)
@@ -77,10 +83,26 @@ pub fn plot_fit(path: &Path, fit: &FitFile, samples: &[SampleResidual]) -> Resul
         .y_desc("residual (millidegrees)")
         .draw()
         .map_err(|e| WriteError::new(path, e))?;
+    let orange = RGBColor(230, 120, 0);
+    r.draw_series(
+        live.iter()
+            .filter(|s| s.heldout_deg.is_finite())
+            .map(|s| Circle::new((s.theta_deg, s.heldout_deg * 1e3), 2, orange.filled())),
+    )
+    .map_err(|e| WriteError::new(path, e))?
+    .label("held out")
+    .legend(move |(x, y)| Circle::new((x, y), 3, orange.filled()));
     r.draw_series(
         live.iter()
             .map(|s| Circle::new((s.theta_deg, s.residual_deg * 1e3), 2, BLUE.filled())),
     )
-    .map_err(|e| WriteError::new(path, e))?;
+    .map_err(|e| WriteError::new(path, e))?
+    .label("in the fit")
+    .legend(|(x, y)| Circle::new((x, y), 3, BLUE.filled()));
+    r.configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE)
+        .draw()
+        .map_err(|e| WriteError::new(path, e))?;
     root.present().map_err(|e| WriteError::new(path, e))
 }

@@ -1,0 +1,223 @@
+//! The monotone smoothing fit θ(u) of a sweep, its smoothness chosen from the data.
+//!
+//! An interpolant through every sample passes the camera's noise into the calibration
+//! and leaves nothing to check (every residual is 0). Here:
+//! 1. u(θ) is made non-decreasing by weighted isotonic regression (PAVA,
+//!    [`crate::calib::isotonic`]); tied blocks become one knot (θ and u averaged).
+//! 2. Consecutive knots are averaged in blocks of `block` (weighted): block means of a
+//!    monotone sequence are monotone, so the Fritsch–Carlson cubic through them
+//!    ([`crate::calib::pchip`]) is a monotone regression spline whose knot spacing grows
+//!    with `block` (`block = 1` is the interpolant).
+//! 3. `block` is chosen by K-fold cross-validation ([`FOLDS`] interleaved folds in θ
+//!    order): each fold is fitted without its samples and predicts their θ from their
+//!    *measured* u; the block with the lowest held-out RMS wins (the smaller on a tie).
+//!    The held-out residuals of the chosen block are reported: an honest check of the
+//!    calibration that can fail.
+//!
+//! Units: θ and u in degrees.
+
+use crate::calib::isotonic::isotonic_increasing;
+use crate::calib::pchip::MonotoneCubic;
+
+/// Folds of the cross-validation.
+pub const FOLDS: usize = 5;
+
+/// Block sizes tried (samples per knot).
+pub const BLOCKS: [usize; 7] = [1, 2, 3, 4, 6, 8, 12];
+
+/// The live samples of a sweep, in θ order, with the dead zone's anchor knot.
+#[derive(Debug, Clone)]
+pub struct Samples<'a> {
+    /// θ of each sample, degrees, increasing.
+    pub theta_deg: &'a [f64],
+    /// Measured hue descent of each sample, degrees.
+    pub u_deg: &'a [f64],
+    /// Weight of each sample (1/σ²).
+    pub weight: &'a [f64],
+    /// The anchor knot (u = 0 at the dead zone's last angle), `(u, θ)`.
+    pub anchor: (f64, f64),
+}
+
+/// A fitted curve and its knots.
+#[derive(Debug, Clone)]
+pub struct Smoothed {
+    /// The curve.
+    pub curve: MonotoneCubic,
+    /// Knot u, degrees (the anchor first).
+    pub u_deg: Vec<f64>,
+    /// Knot θ, degrees.
+    pub theta_deg: Vec<f64>,
+    /// Samples per knot.
+    pub block: usize,
+    /// Held-out residuals θ − fit(u) per sample (cross-validation of this block).
+    pub heldout_deg: Vec<f64>,
+}
+
+/// Knots of the isotonic fit of the samples `keep` selects, in blocks of `block`.
+fn knots(s: &Samples, keep: &[usize], block: usize) -> (Vec<f64>, Vec<f64>) {
+    let u: Vec<f64> = keep.iter().map(|&i| s.u_deg[i]).collect();
+    let w: Vec<f64> = keep.iter().map(|&i| s.weight[i]).collect();
+    let th: Vec<f64> = keep.iter().map(|&i| s.theta_deg[i]).collect();
+    let iso = isotonic_increasing(&u, &w);
+    // Tied isotonic blocks → one knot (θ averaged, weight summed).
+    let mut tied: Vec<(f64, f64, f64)> = Vec::new();
+    let mut k = 0;
+    while k < iso.len() {
+        let mut j = k;
+        while j + 1 < iso.len() && iso[j + 1] <= iso[k] {
+            j += 1;
+        }
+        let n = (j - k + 1) as f64;
+        let wsum: f64 = w[k..=j].iter().sum();
+        tied.push((iso[k], th[k..=j].iter().sum::<f64>() / n, wsum));
+        k = j + 1;
+    }
+    let (mut ku, mut kt) = (vec![s.anchor.0], vec![s.anchor.1]);
+    for chunk in tied.chunks(block.max(1)) {
+        let wsum: f64 = chunk.iter().map(|c| c.2).sum();
+        let u = chunk.iter().map(|c| c.0 * c.2).sum::<f64>() / wsum;
+        let t = chunk.iter().map(|c| c.1).sum::<f64>() / chunk.len() as f64;
+        if u > *ku.last().expect("anchor") && t > *kt.last().expect("anchor") {
+            ku.push(u);
+            kt.push(t);
+        }
+    }
+    (ku, kt)
+}
+
+/// The held-out residuals of `block` by K-fold cross-validation; NaN where a fold's
+/// curve cannot predict (outside its range or degenerate).
+fn cross_validate(s: &Samples, block: usize) -> Vec<f64> {
+    let n = s.theta_deg.len();
+    let mut out = vec![f64::NAN; n];
+    for fold in 0..FOLDS {
+        let keep: Vec<usize> = (0..n).filter(|i| i % FOLDS != fold).collect();
+        let (ku, kt) = knots(s, &keep, block);
+        let Ok(curve) = MonotoneCubic::new(ku.clone(), kt) else {
+            continue;
+        };
+        let (lo, hi) = (ku[0], *ku.last().expect("knots"));
+        for i in (0..n).filter(|i| i % FOLDS == fold) {
+            let u = s.u_deg[i];
+            if (lo..=hi).contains(&u) {
+                out[i] = s.theta_deg[i] - curve.eval(u);
+            }
+        }
+    }
+    out
+}
+
+fn rms(v: &[f64]) -> f64 {
+    let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if f.len() * 2 < v.len() {
+        return f64::INFINITY;
+    }
+    (f.iter().map(|x| x * x).sum::<f64>() / f.len().max(1) as f64).sqrt()
+}
+
+/// Fits the samples with a given block size, or the cross-validated best of [`BLOCKS`]
+/// when `block` is `None`.
+pub fn smooth_fit(
+    s: &Samples,
+    block: Option<usize>,
+) -> Result<Smoothed, crate::calib::pchip::PchipError> {
+    let candidates: Vec<usize> = match block {
+        Some(b) => vec![b.max(1)],
+        None => BLOCKS
+            .iter()
+            .copied()
+            .filter(|b| s.theta_deg.len() >= 4 * b * FOLDS)
+            .collect(),
+    };
+    let candidates = if candidates.is_empty() {
+        vec![1]
+    } else {
+        candidates
+    };
+    let mut best: Option<(f64, usize, Vec<f64>)> = None;
+    for b in candidates {
+        let cv = cross_validate(s, b);
+        let e = rms(&cv);
+        if best
+            .as_ref()
+            .is_none_or(|(be, _, _)| e < *be * (1.0 - 1e-9))
+        {
+            best = Some((e, b, cv));
+        }
+    }
+    let (_, block, heldout_deg) = best.expect("one candidate at least");
+    let all: Vec<usize> = (0..s.theta_deg.len()).collect();
+    let (ku, kt) = knots(s, &all, block);
+    let curve = MonotoneCubic::new(ku.clone(), kt.clone())?;
+    Ok(Smoothed {
+        curve,
+        u_deg: ku,
+        theta_deg: kt,
+        block,
+        heldout_deg,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// θ = g(u) sampled with noise on θ: the cross-validated fit is closer to g than the
+    /// interpolant, and picks a block over 1; without noise it keeps the interpolant's
+    /// accuracy.
+    #[test]
+    fn noise_gets_smoothed_and_exact_data_stays_sharp() {
+        let g = |u: f64| 0.12 + 5.5 * u / 1980.0 + 0.05 * (u / 150.0).sin();
+        let n = 300;
+        let u: Vec<f64> = (1..=n).map(|k| k as f64 * 6.5).collect();
+        // Uniform in ±0.004° from a fixed hash of the index (SplitMix64's finaliser).
+        let noise = |k: usize| {
+            let mut z = (k as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            0.004 * ((z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
+        };
+        for sigma in [0.0, 1.0] {
+            let th: Vec<f64> = u
+                .iter()
+                .enumerate()
+                .map(|(k, &x)| g(x) + sigma * noise(k))
+                .collect();
+            let w = vec![1.0; n];
+            let s = Samples {
+                theta_deg: &th,
+                u_deg: &u,
+                weight: &w,
+                anchor: (0.0, g(0.0) - 1e-3),
+            };
+            let err = |f: &Smoothed| {
+                u.iter()
+                    .skip(5)
+                    .take(n - 10)
+                    .map(|&x| (f.curve.eval(x) - g(x)).abs())
+                    .fold(0.0, f64::max)
+            };
+            let interp = smooth_fit(&s, Some(1)).unwrap();
+            let cv = smooth_fit(&s, None).unwrap();
+            eprintln!(
+                "sigma {sigma}: interp {:.2e}, cv {:.2e} (block {})",
+                err(&interp),
+                err(&cv),
+                cv.block
+            );
+            if sigma > 0.0 {
+                assert!(cv.block > 1, "noise calls for smoothing");
+                assert!(
+                    err(&cv) < 0.7 * err(&interp),
+                    "{} vs {}",
+                    err(&cv),
+                    err(&interp)
+                );
+                assert!(rms(&cv.heldout_deg) > 0.0);
+            } else {
+                assert!(err(&cv) < 2e-5, "exact data stays sharp: {}", err(&cv));
+            }
+        }
+    }
+}
