@@ -15,38 +15,53 @@ use oneshot_brdf::stage::StageConfig;
 use oneshot_brdf::system::SystemDefinition;
 use std::sync::atomic::AtomicBool;
 
+/// A sweep of α 0–3° by 0.01° on the in-process simulated stage into `out`.
+fn sweep_job(
+    out: std::path::PathBuf,
+    (width, height): (usize, usize),
+    config: CameraConfig,
+    seed: u64,
+) -> SweepJob {
+    SweepJob {
+        port: PortChoice::Simulate {
+            time_scale: 400.0,
+            link: LinkFaults::default(),
+            motion: MotionFaults::default(),
+            params: Box::default(),
+        },
+        camera: CameraChoice::Sim {
+            width,
+            height,
+            config,
+        },
+        plan: SweepPlan {
+            from_deg: 0.0,
+            to_deg: 3.0,
+            step_deg: 0.01,
+            repeats: 1,
+            return_pass: false,
+            axis: 1,
+            discard: 0,
+        },
+        out_dir: out,
+        resume: false,
+        roi: HueRoi::default(),
+        system: SystemDefinition::default(),
+        seed,
+        stage: StageConfig::default(),
+    }
+}
+
 fn main() {
     let dir = std::env::temp_dir().join(format!("calib-bench-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     for (w, h) in [(96usize, 64usize)] {
-        let job = SweepJob {
-            port: PortChoice::Simulate {
-                time_scale: 400.0,
-                link: LinkFaults::default(),
-                motion: MotionFaults::default(),
-                params: Box::default(),
-            },
-            camera: CameraChoice::Sim {
-                width: w,
-                height: h,
-                config: CameraConfig::default(),
-            },
-            plan: SweepPlan {
-                from_deg: 0.0,
-                to_deg: 3.0,
-                step_deg: 0.01,
-                repeats: 1,
-                return_pass: false,
-                axis: 1,
-                discard: 0,
-            },
-            out_dir: dir.join(format!("{w}x{h}")),
-            resume: false,
-            roi: HueRoi::default(),
-            system: SystemDefinition::default(),
-            seed: 1,
-            stage: StageConfig::default(),
-        };
+        let job = sweep_job(
+            dir.join(format!("{w}x{h}")),
+            (w, h),
+            CameraConfig::default(),
+            1,
+        );
         let t = std::time::Instant::now();
         job.run(&AtomicBool::new(false), |_, _, _, _| {})
             .expect("sweep");
@@ -110,34 +125,7 @@ fn noisy_camera(dir: &std::path::Path) {
         read_noise_e: base.read_noise_e * 4.0,
         ..base
     };
-    let job = SweepJob {
-        port: PortChoice::Simulate {
-            time_scale: 400.0,
-            link: LinkFaults::default(),
-            motion: MotionFaults::default(),
-            params: Box::default(),
-        },
-        camera: CameraChoice::Sim {
-            width: 96,
-            height: 64,
-            config: noisy.clone(),
-        },
-        plan: SweepPlan {
-            from_deg: 0.0,
-            to_deg: 3.0,
-            step_deg: 0.01,
-            repeats: 1,
-            return_pass: false,
-            axis: 1,
-            discard: 0,
-        },
-        out_dir: dir.join("noisy"),
-        resume: false,
-        roi: HueRoi::default(),
-        system: SystemDefinition::default(),
-        seed: 3,
-        stage: StageConfig::default(),
-    };
+    let job = sweep_job(dir.join("noisy"), (96, 64), noisy.clone(), 3);
     job.run(&AtomicBool::new(false), |_, _, _, _| {})
         .expect("sweep");
     let rows = SweepFile::read(&job.out_dir.join("sweep.csv"), false)

@@ -55,6 +55,20 @@ impl Command {
     pub fn is_idempotent(&self) -> bool {
         !matches!(self, Command::MoveRel(_))
     }
+
+    /// Whether axis 0 means "every axis" for this command (PROTOCOL.md: home, stop,
+    /// estop, enable, disable, clear); for the others axis 0 is the device itself.
+    pub fn addresses_all_axes_at_0(&self) -> bool {
+        matches!(
+            self,
+            Command::Home
+                | Command::Stop
+                | Command::EStop
+                | Command::Enable
+                | Command::Disable
+                | Command::Clear
+        )
+    }
 }
 
 impl fmt::Display for Command {

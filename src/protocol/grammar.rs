@@ -138,25 +138,12 @@ impl Reply {
     }
 }
 
-/// Commands that address one axis or, with axis 0, all of them.
-fn all_axes(command: &Command) -> bool {
-    matches!(
-        command,
-        Command::Home
-            | Command::Stop
-            | Command::EStop
-            | Command::Enable
-            | Command::Disable
-            | Command::Clear
-    )
-}
-
 /// Whether `BADAXIS` can answer `command` on `axis` (axis 1 always exists; axis 2
 /// may not).
 fn bad_axis_possible(command: &Command, axis: u8) -> bool {
     match command {
         Command::Identify => axis != 0,
-        c if all_axes(c) => axis >= 2,
+        c if c.addresses_all_axes_at_0() => axis >= 2,
         _ => axis != 1,
     }
 }
@@ -213,7 +200,7 @@ fn ready(f: Flags) -> bool {
 fn check_acceptance(r: &Reply, command: &Command) -> Check {
     let axis_ok = match command {
         Command::Identify => r.axis == 0,
-        c if all_axes(c) => true,
+        c if c.addresses_all_axes_at_0() => true,
         _ => r.axis != 0,
     };
     ensure(axis_ok, "accepted on this axis")?;

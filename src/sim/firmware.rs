@@ -320,15 +320,7 @@ impl Firmware {
 
     fn execute(&mut self, req: &Request, now_s: f64) -> Reply {
         let (id, axis) = (req.id, req.axis);
-        let per_axis_all = matches!(
-            req.command,
-            Command::Home
-                | Command::Stop
-                | Command::EStop
-                | Command::Enable
-                | Command::Disable
-                | Command::Clear
-        );
+        let per_axis_all = req.command.addresses_all_axes_at_0();
         if matches!(req.command, Command::Identify) {
             if axis != 0 {
                 return self.reply(id, axis, Some(Reason::BadAxis), vec![], now_s);
