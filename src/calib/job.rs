@@ -15,7 +15,7 @@ use crate::sim::clock::ScaledClock;
 use crate::sim::firmware::{MotionFaults, StageParams};
 use crate::sim::server::{LinkFaults, LinkStats, SimConfig, SimServer};
 use crate::stage::driver::DriverStats;
-use crate::stage::{SerialTransport, Stage, StageConfig};
+use crate::stage::{SerialTransport, Stage, StageConfig, TiltStage};
 use crate::system::SystemDefinition;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -377,9 +377,10 @@ impl SweepJob {
         };
         let transport =
             SerialTransport::open(&path, baud).map_err(|source| JobError::Open { path, source })?;
-        let mut stage =
-            Stage::connect(transport, self.stage.clone()).map_err(|e| JobError::Sweep(e.into()))?;
-        self.check_travel(&stage)?;
+        let mut stage: Box<dyn TiltStage> = Box::new(
+            Stage::connect(transport, self.stage.clone()).map_err(|e| JobError::Sweep(e.into()))?,
+        );
+        self.check_travel(stage.as_ref())?;
         stage
             .home(self.plan.axis)
             .map_err(|e| JobError::Sweep(e.into()))?;
@@ -422,7 +423,7 @@ impl SweepJob {
         let mut meta = BTreeMap::new();
         meta.insert(
             "stage".into(),
-            serde_json::to_string(stage.identity()).unwrap_or_default(),
+            serde_json::to_string(&stage.metadata()).unwrap_or_default(),
         );
         meta.insert(
             "system".into(),
@@ -436,7 +437,7 @@ impl SweepJob {
         meta.insert("date".into(), record_date());
         let sweep_path = self.out_dir.join("sweep.csv");
         let outcome = run_sweep(
-            &mut stage,
+            stage.as_mut(),
             camera.as_mut(),
             &self.plan,
             &self.roi,
@@ -455,16 +456,16 @@ impl SweepJob {
             residual_max_deg: out.fit.residuals.max_abs_deg,
             valid_theta_deg: [out.fit.valid.theta_min_deg, out.fit.valid.theta_max_deg],
             dead_zone_theta_deg: out.fit.dead_zone.theta_max_deg,
-            driver: stage.stats().clone(),
+            driver: stage.stats(),
             link: sim.as_ref().map(|s| s.handle().stats()),
             unusable: outcome.unusable,
         })
     }
 
     /// Refuses a plan outside the stage's travel before the first move.
-    fn check_travel<T: crate::stage::Transport>(&self, stage: &Stage<T>) -> Result<(), JobError> {
+    fn check_travel(&self, stage: &dyn TiltStage) -> Result<(), JobError> {
         let axis = self.plan.axis;
-        let Some((lo, hi)) = stage.travel_deg(axis) else {
+        let Some((lo, hi)) = stage.identity().travel(axis) else {
             return Err(JobError::Usage(format!(
                 "--axis {axis}: the stage has {} axes",
                 stage.identity().axes

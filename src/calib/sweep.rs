@@ -20,7 +20,7 @@ use crate::calib::unwrap::MAX_STEP_DEG;
 use crate::camera::CameraConfig;
 use crate::hue::{hue_of, unwrap_delta_deg};
 use crate::render::Renderer;
-use crate::stage::{Stage, StageError, Transport};
+use crate::stage::{StageError, TiltStage};
 use crate::system::SystemDefinition;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -290,7 +290,8 @@ pub struct SweepOutcome {
 }
 
 /// The metadata value as compared on resume: JSON without the fields that do not
-/// change the data (a capture command's timeout).
+/// change the data (a capture command's timeout); a `stage` recorded before backends
+/// existed is a `oneshot` one.
 fn comparable(key: &str, value: &str) -> serde_json::Value {
     let mut v: serde_json::Value =
         serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.into()));
@@ -298,6 +299,11 @@ fn comparable(key: &str, value: &str) -> serde_json::Value {
         && let Some(o) = v.as_object_mut()
     {
         o.remove("timeout_s");
+    }
+    if key == "stage"
+        && let Some(o) = v.as_object_mut()
+    {
+        o.entry("backend").or_insert_with(|| "oneshot".into());
     }
     v
 }
@@ -376,8 +382,8 @@ fn open_sweep(
 /// Runs (or resumes) a sweep into `path`; `meta` goes in a new file's header (with the
 /// plan added) and must match an existing file's on resume.
 #[allow(clippy::too_many_arguments)]
-pub fn run_sweep<T: Transport>(
-    stage: &mut Stage<T>,
+pub fn run_sweep(
+    stage: &mut dyn TiltStage,
     camera: &mut dyn FrameSource,
     plan: &SweepPlan,
     roi: &HueRoi,
@@ -474,6 +480,17 @@ pub fn run_sweep<T: Transport>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stage_recorded_before_backends_resumes_as_oneshot() {
+        let old = r#"{"vendor":"OneShot","serial":"S1"}"#;
+        let now = r#"{"vendor":"OneShot","serial":"S1","backend":"oneshot"}"#;
+        let m = |v: &str| BTreeMap::from([("stage".to_string(), v.to_string())]);
+        assert!(resume_mismatch("f", &m(old), &m(now)).is_none());
+        let zaber = r#"{"vendor":"OneShot","serial":"S1","backend":"zaber"}"#;
+        let e = resume_mismatch("f", &m(old), &m(zaber)).expect("refused");
+        assert!(e.to_string().contains("stage.backend"), "{e}");
+    }
 
     #[test]
     fn plan_lists_angles_and_frames() {

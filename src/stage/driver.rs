@@ -136,6 +136,7 @@ pub struct Stage<T: Transport> {
     homed: Vec<bool>,
     last_up: Vec<Option<i64>>,
     reconnecting: bool,
+    pub(crate) neutral: crate::stage::tilt::StageIdentity,
 }
 
 impl<T: Transport> Stage<T> {
@@ -161,11 +162,22 @@ impl<T: Transport> Stage<T> {
             homed: vec![],
             last_up: vec![],
             reconnecting: false,
+            neutral: crate::stage::tilt::StageIdentity {
+                backend: String::new(),
+                vendor: String::new(),
+                model: String::new(),
+                serial: String::new(),
+                firmware: String::new(),
+                axes: 0,
+                units_per_deg: 1.0,
+                travel_deg: vec![],
+            },
         };
         let _ = s.t.discard_input();
         s.handshake()?;
         s.homed = vec![false; s.identity.axes as usize];
         s.last_up = vec![None; s.identity.axes as usize];
+        s.neutral = crate::stage::tilt::oneshot_identity(&s.identity);
         Ok(s)
     }
 

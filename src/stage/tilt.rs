@@ -1,0 +1,119 @@
+//! The narrow stage trait calibration needs, [`TiltStage`], whatever the stage speaks.
+//!
+//! A tilt stage identifies itself ([`StageIdentity`]: backend, vendor, model, serial,
+//! axes, native units per degree, travel in degrees), homes an axis, moves an axis to
+//! an angle and reports where it landed, reads an axis's position and stops an axis.
+//! Angles are degrees at this API; each backend converts to its own units (µsteps for
+//! the `oneshot` protocol, native units for Zaber ASCII). Nothing here is
+//! protocol-specific: `calib::sweep` and `calib::job` see only this trait.
+//! Backend: [`crate::stage::driver::Stage`] (`oneshot`, firmware-protocol/PROTOCOL.md).
+
+use crate::stage::driver::DriverStats;
+use crate::stage::error::StageError;
+
+/// Who the stage is, in protocol-neutral terms.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StageIdentity {
+    /// Backend that speaks to it: `oneshot` or `zaber`.
+    pub backend: String,
+    /// Vendor.
+    pub vendor: String,
+    /// Model.
+    pub model: String,
+    /// Serial number.
+    pub serial: String,
+    /// Firmware version, as the stage reports it.
+    pub firmware: String,
+    /// Number of axes (numbered from 1).
+    pub axes: u8,
+    /// Native position units (µsteps, counts) per degree.
+    pub units_per_deg: f64,
+    /// Travel per axis, degrees (lower, upper).
+    pub travel_deg: Vec<(f64, f64)>,
+}
+
+impl StageIdentity {
+    /// An axis's travel, degrees; `None` for no such axis.
+    pub fn travel(&self, axis: u8) -> Option<(f64, f64)> {
+        self.travel_deg
+            .get((axis as usize).checked_sub(1)?)
+            .copied()
+    }
+}
+
+/// A motorised tilt stage, as calibration uses it. Axes are numbered from 1.
+pub trait TiltStage: Send {
+    /// Its identity (read at connect).
+    fn identity(&self) -> &StageIdentity;
+    /// What `sweep.csv` records as `stage` (compared on resume): the backend and its
+    /// identity.
+    fn metadata(&self) -> serde_json::Value;
+    /// Finds the axis's reference and waits until it is found.
+    fn home(&mut self, axis: u8) -> Result<(), StageError>;
+    /// Moves the axis to `deg` and waits until it is at rest there; returns the
+    /// position it reports then, degrees.
+    fn move_to_deg(&mut self, axis: u8, deg: f64) -> Result<f64, StageError>;
+    /// The axis's position now, degrees.
+    fn position_deg(&mut self, axis: u8) -> Result<f64, StageError>;
+    /// Stops the axis (decelerating where the stage does).
+    fn stop(&mut self, axis: u8) -> Result<(), StageError>;
+    /// Link counters so far.
+    fn stats(&self) -> DriverStats;
+}
+
+/// The protocol-neutral identity of a `oneshot` stage.
+pub(crate) fn oneshot_identity(id: &crate::stage::driver::Identity) -> StageIdentity {
+    let per = id.usteps_per_deg as f64;
+    StageIdentity {
+        backend: "oneshot".into(),
+        vendor: id.vendor.clone(),
+        model: id.model.clone(),
+        serial: id.serial.clone(),
+        firmware: id.firmware.clone(),
+        axes: id.axes,
+        units_per_deg: per,
+        travel_deg: id
+            .limits
+            .iter()
+            .map(|&(lo, hi)| (lo as f64 / per, hi as f64 / per))
+            .collect(),
+    }
+}
+
+impl<T: crate::stage::transport::Transport> TiltStage for crate::stage::driver::Stage<T> {
+    fn identity(&self) -> &StageIdentity {
+        &self.neutral
+    }
+
+    fn metadata(&self) -> serde_json::Value {
+        // The `oneshot` identity as recorded before backends existed, plus the backend.
+        let mut v = serde_json::to_value(crate::stage::driver::Stage::identity(self))
+            .unwrap_or(serde_json::Value::Null);
+        if let Some(o) = v.as_object_mut() {
+            o.insert("backend".into(), "oneshot".into());
+        }
+        v
+    }
+
+    fn home(&mut self, axis: u8) -> Result<(), StageError> {
+        crate::stage::driver::Stage::home(self, axis)
+    }
+
+    fn move_to_deg(&mut self, axis: u8, deg: f64) -> Result<f64, StageError> {
+        crate::stage::driver::Stage::move_to_deg(self, axis, deg)
+    }
+
+    fn position_deg(&mut self, axis: u8) -> Result<f64, StageError> {
+        let st = self.state(axis)?;
+        Ok(self.usteps_to_deg(st.pos))
+    }
+
+    fn stop(&mut self, axis: u8) -> Result<(), StageError> {
+        self.command(axis, crate::protocol::codec::Command::Stop)
+            .map(|_| ())
+    }
+
+    fn stats(&self) -> DriverStats {
+        crate::stage::driver::Stage::stats(self).clone()
+    }
+}
