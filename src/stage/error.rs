@@ -149,6 +149,9 @@ pub enum StageError {
         /// Target.
         target: i64,
     },
+    /// The Zaber backend failed.
+    #[error(transparent)]
+    Zaber(#[from] crate::stage::zaber::ZaberError),
     /// Writing failed for good.
     #[error("cannot write to {port}: {source}")]
     Io {

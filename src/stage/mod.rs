@@ -1,6 +1,7 @@
 //! The host side of the goniometer: a narrow [`transport::Transport`] in front of
 //! `serialport`, the protocol-neutral [`tilt::TiltStage`] that calibration uses, and
-//! its `oneshot` backend, the [`driver::Stage`] driver on top of the pure protocol codec.
+//! its backends: the [`driver::Stage`] driver on top of the pure `oneshot` protocol
+//! codec, and the Zaber ASCII backend in [`zaber`].
 
 pub mod driver;
 #[cfg(test)]
@@ -8,6 +9,7 @@ mod driver_tests;
 pub mod error;
 pub mod tilt;
 pub mod transport;
+pub mod zaber;
 
 pub use driver::{Stage, StageConfig};
 pub use error::StageError;

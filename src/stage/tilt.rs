@@ -6,7 +6,8 @@
 //! Angles are degrees at this API; each backend converts to its own units (µsteps for
 //! the `oneshot` protocol, native units for Zaber ASCII). Nothing here is
 //! protocol-specific: `calib::sweep` and `calib::job` see only this trait.
-//! Backend: [`crate::stage::driver::Stage`] (`oneshot`, firmware-protocol/PROTOCOL.md).
+//! Backends: [`crate::stage::driver::Stage`] (`oneshot`, firmware-protocol/PROTOCOL.md)
+//! and [`crate::stage::zaber::ZaberStage`] (`zaber`, firmware-protocol/vendors/zaber-ascii.md).
 
 use crate::stage::driver::DriverStats;
 use crate::stage::error::StageError;
