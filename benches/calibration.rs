@@ -46,6 +46,7 @@ fn main() {
             system: SystemDefinition::default(),
             seed: 1,
             stage: StageConfig::default(),
+            backend: Default::default(),
         };
         let t = std::time::Instant::now();
         job.run(&AtomicBool::new(false), |_, _, _, _| {})

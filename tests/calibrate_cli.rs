@@ -553,3 +553,66 @@ fn the_shipped_fit_is_the_fit_of_the_shipped_sweep() {
     let refit = FitFile::load(&out).unwrap();
     assert_eq!(shipped, refit);
 }
+
+#[test]
+fn a_zaber_stage_gives_the_fit_of_the_oneshot_stage_and_is_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let fit_of = |stage: &str| {
+        let out = dir.path().join(stage);
+        let o = run(&[
+            "--simulate",
+            "--stage",
+            stage,
+            "--sim-time-scale",
+            "400",
+            "--seed",
+            "3",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            o.status.success(),
+            "{stage}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        (FitFile::load(&out.join("fit.json")).unwrap(), out)
+    };
+    let (zaber, zaber_dir) = fit_of("zaber");
+    let (oneshot, _) = fit_of("oneshot");
+    let (zaber, oneshot) = (zaber.calibration(), oneshot.calibration());
+    let (lo, hi) = zaber.u_range_deg();
+    let (lo, hi) = (
+        lo.max(oneshot.u_range_deg().0),
+        hi.min(oneshot.u_range_deg().1),
+    );
+    let mut worst: f64 = 0.0;
+    for k in 0..=200 {
+        let u = lo + (hi - lo) * k as f64 / 200.0;
+        if let (Some(a), Some(b)) = (zaber.theta_deg(u), oneshot.theta_deg(u)) {
+            worst = worst.max((a - b).abs());
+        }
+    }
+    eprintln!("zaber vs oneshot fit: max |Δθ| {worst:.5}° over u {lo:.1}..{hi:.1}°");
+    // Within the calibration's accuracy target on held-out angles (max 0.01° of θ).
+    assert!(worst <= 0.01, "max |Δθ| {worst}");
+    let sweep = SweepFile::read(&zaber_dir.join("sweep.csv"), false).unwrap();
+    let stage: serde_json::Value = serde_json::from_str(&sweep.meta["stage"]).unwrap();
+    assert_eq!(
+        (stage["backend"].as_str(), stage["vendor"].as_str()),
+        (Some("zaber"), Some("Zaber"))
+    );
+    // Resuming the Zaber sweep on the other backend is refused by name.
+    let r = run(&[
+        "--simulate",
+        "--seed",
+        "3",
+        "--sim-time-scale",
+        "400",
+        "--resume",
+        "-o",
+        zaber_dir.to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{e}");
+    assert!(e.contains("stage."), "{e}");
+}

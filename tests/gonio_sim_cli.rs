@@ -126,3 +126,79 @@ fn a_stage_lost_mid_sweep_points_to_resume() {
     );
     assert!(terminate(&mut s).success());
 }
+
+#[test]
+fn the_zaber_protocol_is_served_on_a_pty_to_the_zaber_backend() {
+    use oneshot_brdf::stage::zaber::{ZaberConfig, ZaberStage};
+    use oneshot_brdf::stage::{SerialTransport, TiltStage};
+    let mut child = sim(&[
+        "--protocol",
+        "zaber",
+        "--time-scale",
+        "100",
+        "--serial",
+        "4242",
+    ]);
+    let port = port_of(&mut child);
+    let t = SerialTransport::open(&port, 115_200).expect("opens the pty");
+    let mut s = ZaberStage::connect(t, ZaberConfig::default()).expect("identifies");
+    assert_eq!(
+        (s.identity().backend.as_str(), s.identity().serial.as_str()),
+        ("zaber", "4242")
+    );
+    assert!(matches!(
+        s.move_to_deg(1, 1.0),
+        Err(oneshot_brdf::stage::StageError::Zaber(_))
+    ));
+    s.home(1).unwrap();
+    for deg in [1.25, 0.5, 2.0] {
+        let got = s.move_to_deg(1, deg).unwrap();
+        assert!((got - deg).abs() < 1e-3, "{deg} → {got}");
+        assert_eq!(s.position_deg(1).unwrap(), got);
+    }
+    s.stop(1).unwrap();
+    assert_eq!(s.stats().timeouts, 0);
+    drop(s);
+    assert!(terminate(&mut child).success());
+    let bad = sim(&["--protocol", "zaber", "--corrupt", "0.1"])
+        .wait_with_output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}
+
+#[test]
+fn gonio_calibrate_sweeps_a_zaber_stage_on_its_port_and_oneshot_refuses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = sim(&["--protocol", "zaber", "--time-scale", "400"]);
+    let port = port_of(&mut s);
+    let calibrate = |stage: &str, out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_gonio-calibrate"))
+            .args([
+                "--port",
+                &port,
+                "--stage",
+                stage,
+                "--sim-camera",
+                "--to",
+                "0.5",
+            ])
+            .args(["--reply-timeout-ms", "200", "-o"])
+            .arg(out)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap()
+    };
+    let out = dir.path().join("zaber");
+    let o = calibrate("zaber", &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("fit.json").exists());
+    // The oneshot backend gets no reply in its protocol and says what to check.
+    let o = calibrate("oneshot", &dir.path().join("oneshot"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.trim().lines().count() == 1 && e.contains("baud rate"),
+        "{e}"
+    );
+    assert!(terminate(&mut s).success());
+}

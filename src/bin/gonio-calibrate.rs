@@ -4,7 +4,7 @@
 use clap::{Args, Parser, Subcommand};
 use oneshot_brdf::calib::framehue::HueRoi;
 use oneshot_brdf::calib::job::{
-    CameraChoice, JobError, PortChoice, SweepJob, fit_frames_dir, fit_sweep_file,
+    CameraChoice, JobError, PortChoice, StageBackend, SweepJob, fit_frames_dir, fit_sweep_file,
 };
 use oneshot_brdf::calib::sweep::SweepPlan;
 use oneshot_brdf::camera::CameraConfig;
@@ -57,6 +57,15 @@ enum Cmd {
     Fit(FitArgs),
 }
 
+/// `--stage`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum StageKind {
+    /// Our own goniometer protocol.
+    Oneshot,
+    /// Zaber ASCII.
+    Zaber,
+}
+
 #[derive(Args, Debug)]
 struct PortArgs {
     /// Serial port of the goniometer, e.g. /dev/ttyUSB0.
@@ -71,6 +80,12 @@ struct PortArgs {
     /// Use the built-in simulated stage (on a real pseudo-terminal) and camera.
     #[arg(long)]
     simulate: bool,
+    /// Protocol the stage speaks: oneshot (our goniometer firmware,
+    /// firmware-protocol/PROTOCOL.md) or zaber (Zaber ASCII, e.g. an X-RSW60A rotary
+    /// stage; firmware-protocol/vendors/zaber-ascii.md). With --simulate it picks the
+    /// simulated stage.
+    #[arg(long, value_enum, default_value_t = StageKind::Oneshot)]
+    stage: StageKind,
     /// With --port and no --camera-cmd: take frames from the simulated camera at the
     /// commanded angles (to exercise a real stage without a camera).
     #[arg(long, conflicts_with = "camera_cmd")]
@@ -327,6 +342,10 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
         stage: StageConfig {
             reply_timeout: Duration::from_millis(a.port.reply_timeout_ms.max(1)),
             ..Default::default()
+        },
+        backend: match a.port.stage {
+            StageKind::Oneshot => StageBackend::Oneshot,
+            StageKind::Zaber => StageBackend::Zaber,
         },
     };
     let bar = indicatif::ProgressBar::new(0);

@@ -4,6 +4,8 @@ use clap::Parser;
 use oneshot_brdf::sim::clock::ScaledClock;
 use oneshot_brdf::sim::firmware::{MotionFaults, StageParams};
 use oneshot_brdf::sim::server::{LinkFaults, SimConfig, SimServer};
+use oneshot_brdf::stage::zaber::serve::ZaberSimServer;
+use oneshot_brdf::stage::zaber::sim::ZaberSimParams;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -35,6 +37,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
     allow_negative_numbers = true
 )]
 struct Args {
+    /// Protocol to serve: oneshot (the GT-2 firmware, firmware-protocol/PROTOCOL.md) or
+    /// zaber (a Zaber ASCII rotary stage, firmware-protocol/vendors/zaber-ascii.md; no
+    /// link or motion faults, one axis, --serial must be a number).
+    #[arg(long, value_enum, default_value_t = Protocol::Oneshot)]
+    protocol: Protocol,
     /// Path of the symbolic link to publish the port at (stable across simulated
     /// reconnects); a private temporary path when omitted.
     #[arg(long, value_name = "PATH")]
@@ -101,6 +108,76 @@ struct Args {
     protocol_version: u32,
 }
 
+/// `--protocol`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Protocol {
+    /// Our own goniometer protocol.
+    Oneshot,
+    /// Zaber ASCII.
+    Zaber,
+}
+
+/// Waits for Ctrl-C, SIGTERM or SIGHUP.
+fn wait_for_stop() {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    if ctrlc::set_handler(move || s2.store(true, Ordering::SeqCst)).is_err() {
+        eprintln!("warning: cannot install the Ctrl-C handler; kill the process to stop");
+    }
+    while !stop.load(Ordering::SeqCst) {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+/// Serves the simulated Zaber ASCII stage.
+fn serve_zaber(a: &Args) -> ExitCode {
+    let faults = [
+        a.drop_reply,
+        a.drop_byte,
+        a.corrupt,
+        a.delay,
+        a.duplicate,
+        a.spurious_alert,
+        a.disconnect,
+        a.stall,
+        a.limit_trip,
+        a.driver_fault,
+    ];
+    if faults.iter().any(|&f| f != 0.0) || a.disconnect_after != 0 {
+        eprintln!("error: fault options are simulated for --protocol oneshot only");
+        return ExitCode::from(2);
+    }
+    let mut params = ZaberSimParams::default();
+    if let Some(s) = &a.serial {
+        match s.parse::<u32>() {
+            Ok(n) => params.serial = n,
+            Err(_) => {
+                eprintln!("error: a Zaber --serial is a number, not {s:?}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let clock = Arc::new(ScaledClock::new(a.time_scale));
+    let server = match ZaberSimServer::start(params, clock, a.link.clone()) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: cannot start the simulated Zaber stage: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    println!("{}", server.path().display());
+    eprintln!(
+        "gonio-sim: serving a simulated Zaber ASCII rotary stage, serial {}, at {} (Ctrl-C to stop)",
+        server.handle().serial(),
+        server.path().display()
+    );
+    wait_for_stop();
+    let n = server.handle().requests();
+    drop(server);
+    eprintln!("gonio-sim: stopped after {n} requests");
+    ExitCode::SUCCESS
+}
+
 /// A serial number no other running instance has: the process id and the start time.
 fn unique_serial() -> String {
     let nanos = std::time::SystemTime::now()
@@ -115,6 +192,9 @@ fn main() -> ExitCode {
     if !(a.time_scale.is_finite() && a.time_scale > 0.0) {
         eprintln!("error: --time-scale must be positive, got {}", a.time_scale);
         return ExitCode::from(2);
+    }
+    if a.protocol == Protocol::Zaber {
+        return serve_zaber(&a);
     }
     let defaults = StageParams::default();
     let per_mdeg = defaults.usteps_per_deg as f64 / 1000.0;
@@ -178,14 +258,7 @@ fn main() -> ExitCode {
         server.handle().serial(),
         server.path().display()
     );
-    let stop = Arc::new(AtomicBool::new(false));
-    let s2 = stop.clone();
-    if ctrlc::set_handler(move || s2.store(true, Ordering::SeqCst)).is_err() {
-        eprintln!("warning: cannot install the Ctrl-C handler; kill the process to stop");
-    }
-    while !stop.load(Ordering::SeqCst) {
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    wait_for_stop();
     let stats = server.handle().stats();
     drop(server);
     eprintln!("gonio-sim: stopped after {} requests", stats.requests);

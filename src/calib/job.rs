@@ -15,7 +15,10 @@ use crate::sim::clock::ScaledClock;
 use crate::sim::firmware::{MotionFaults, StageParams};
 use crate::sim::server::{LinkFaults, LinkStats, SimConfig, SimServer};
 use crate::stage::driver::DriverStats;
-use crate::stage::{SerialTransport, Stage, StageConfig, TiltStage};
+use crate::stage::zaber::serve::ZaberSimServer;
+use crate::stage::zaber::sim::ZaberSimParams;
+use crate::stage::zaber::{ZaberConfig, ZaberStage};
+use crate::stage::{SerialTransport, Stage, StageConfig, StageError, TiltStage};
 use crate::system::SystemDefinition;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -157,8 +160,20 @@ pub struct SweepJob {
     pub system: SystemDefinition,
     /// Seed of the simulation.
     pub seed: u64,
-    /// Driver settings.
+    /// Driver settings (the reply timeout and backlash overshoot apply to every backend).
     pub stage: StageConfig,
+    /// Which protocol the stage speaks.
+    pub backend: StageBackend,
+}
+
+/// Which protocol the stage speaks (`gonio-calibrate --stage`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StageBackend {
+    /// Our own goniometer protocol (firmware-protocol/PROTOCOL.md).
+    #[default]
+    Oneshot,
+    /// Zaber ASCII (firmware-protocol/vendors/zaber-ascii.md).
+    Zaber,
 }
 
 /// What a sweep job did.
@@ -320,6 +335,48 @@ pub fn fit_frames_dir(
     Ok((out, files))
 }
 
+/// The simulated stage a `--simulate` job runs on.
+enum Sim {
+    /// The `oneshot` GT-2 firmware.
+    Oneshot(SimServer),
+    /// The Zaber ASCII device.
+    Zaber(ZaberSimServer),
+}
+
+impl Sim {
+    fn path(&self) -> String {
+        match self {
+            Sim::Oneshot(s) => s.path().display().to_string(),
+            Sim::Zaber(s) => s.path().display().to_string(),
+        }
+    }
+
+    /// The plate's true tilt about `axis`, for the simulated camera.
+    fn tilt(&self, axis: u8) -> Box<dyn Fn(f64) -> f64 + Send> {
+        match self {
+            Sim::Oneshot(s) => {
+                let h = s.handle().clone();
+                Box::new(move |_| h.true_tilt_deg(axis))
+            }
+            Sim::Zaber(s) => {
+                let h = s.handle().clone();
+                Box::new(move |_| h.true_tilt_deg(axis))
+            }
+        }
+    }
+
+    fn link_stats(&self) -> Option<LinkStats> {
+        match self {
+            Sim::Oneshot(s) => Some(s.handle().stats()),
+            Sim::Zaber(_) => None,
+        }
+    }
+}
+
+fn sweep_err(e: StageError) -> JobError {
+    JobError::Sweep(e.into())
+}
+
 impl SweepJob {
     /// Runs the sweep (resuming if asked) and fits it.
     pub fn run(
@@ -328,98 +385,18 @@ impl SweepJob {
         progress: impl FnMut(usize, usize, &SweepRow, Option<&UnusableFrame>),
     ) -> Result<SweepReport, JobError> {
         check_plan(&self.plan, &self.system)?;
-        if let PortChoice::Simulate {
-            time_scale,
-            link,
-            motion,
-            ..
-        } = &self.port
-        {
-            let bad = |m: String| JobError::Usage(format!("simulated stage: {m}"));
-            link.validate().map_err(|e| bad(e.to_string()))?;
-            motion.validate().map_err(|e| bad(e.to_string()))?;
-            if !(time_scale.is_finite() && *time_scale > 0.0) {
-                return Err(bad(format!(
-                    "--sim-time-scale must be positive, got {time_scale}"
-                )));
-            }
-        }
+        self.validate_sim()?;
         std::fs::create_dir_all(&self.out_dir).map_err(|e| JobError::Output {
             path: self.out_dir.display().to_string(),
             msg: e.to_string(),
         })?;
-        let sim = match &self.port {
-            PortChoice::Simulate {
-                time_scale,
-                link,
-                motion,
-                params,
-            } => {
-                let cfg = SimConfig {
-                    params: (**params).clone(),
-                    motion_faults: motion.clone(),
-                    link: link.clone(),
-                    seed: self.seed,
-                    link_path: None,
-                };
-                Some(
-                    SimServer::start(cfg, Arc::new(ScaledClock::new(*time_scale))).map_err(
-                        |e| JobError::Usage(format!("cannot start the simulated stage: {e}")),
-                    )?,
-                )
-            }
-            PortChoice::Real { .. } => None,
-        };
-        let (path, baud) = match (&self.port, &sim) {
-            (PortChoice::Real { path, baud }, _) => (path.clone(), *baud),
-            (_, Some(s)) => (s.path().display().to_string(), 115_200),
-            _ => unreachable!("a simulated port always has a server"),
-        };
-        let transport =
-            SerialTransport::open(&path, baud).map_err(|source| JobError::Open { path, source })?;
-        let mut stage: Box<dyn TiltStage> = Box::new(
-            Stage::connect(transport, self.stage.clone()).map_err(|e| JobError::Sweep(e.into()))?,
-        );
+        let sim = self.start_sim()?;
+        let mut stage = self.connect(sim.as_ref())?;
         self.check_travel(stage.as_ref())?;
         stage
             .home(self.plan.axis)
             .map_err(|e| JobError::Sweep(e.into()))?;
-        let mut camera: Box<dyn FrameSource> = match &self.camera {
-            CameraChoice::Sim {
-                width,
-                height,
-                config,
-            } => {
-                let tilt: Box<dyn Fn(f64) -> f64 + Send> = match &sim {
-                    Some(s) => {
-                        let h = s.handle().clone();
-                        let axis = self.plan.axis;
-                        Box::new(move |_| h.true_tilt_deg(axis))
-                    }
-                    None => Box::new(|commanded| commanded),
-                };
-                Box::new(SimCamera::new(
-                    &self.system,
-                    config.clone(),
-                    *width,
-                    *height,
-                    self.seed,
-                    tilt,
-                ))
-            }
-            CameraChoice::Command {
-                template,
-                timeout,
-                srgb,
-            } => {
-                let frames = self.out_dir.join("frames");
-                std::fs::create_dir_all(&frames).map_err(|e| JobError::Output {
-                    path: frames.display().to_string(),
-                    msg: e.to_string(),
-                })?;
-                Box::new(CommandCamera::new(template, &frames, *timeout, *srgb))
-            }
-        };
+        let mut camera = self.camera(sim.as_ref())?;
         let mut meta = BTreeMap::new();
         meta.insert(
             "stage".into(),
@@ -457,8 +434,130 @@ impl SweepJob {
             valid_theta_deg: [out.fit.valid.theta_min_deg, out.fit.valid.theta_max_deg],
             dead_zone_theta_deg: out.fit.dead_zone.theta_max_deg,
             driver: stage.stats(),
-            link: sim.as_ref().map(|s| s.handle().stats()),
+            link: sim.as_ref().and_then(Sim::link_stats),
             unusable: outcome.unusable,
+        })
+    }
+
+    fn validate_sim(&self) -> Result<(), JobError> {
+        let PortChoice::Simulate {
+            time_scale,
+            link,
+            motion,
+            ..
+        } = &self.port
+        else {
+            return Ok(());
+        };
+        let bad = |m: String| JobError::Usage(format!("simulated stage: {m}"));
+        link.validate().map_err(|e| bad(e.to_string()))?;
+        motion.validate().map_err(|e| bad(e.to_string()))?;
+        if !(time_scale.is_finite() && *time_scale > 0.0) {
+            return Err(bad(format!(
+                "--sim-time-scale must be positive, got {time_scale}"
+            )));
+        }
+        let faulty = *link
+            != LinkFaults {
+                reconnect_ms: link.reconnect_ms,
+                delay_ms: link.delay_ms,
+                ..Default::default()
+            }
+            || *motion != MotionFaults::default();
+        if self.backend == StageBackend::Zaber && faulty {
+            return Err(bad(
+                "link and motion faults are simulated for --stage oneshot only: drop the --sim-* fault options".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn start_sim(&self) -> Result<Option<Sim>, JobError> {
+        let PortChoice::Simulate {
+            time_scale,
+            link,
+            motion,
+            params,
+        } = &self.port
+        else {
+            return Ok(None);
+        };
+        let failed =
+            |e: std::io::Error| JobError::Usage(format!("cannot start the simulated stage: {e}"));
+        let clock = Arc::new(ScaledClock::new(*time_scale));
+        Ok(Some(match self.backend {
+            StageBackend::Oneshot => {
+                let cfg = SimConfig {
+                    params: (**params).clone(),
+                    motion_faults: motion.clone(),
+                    link: link.clone(),
+                    seed: self.seed,
+                    link_path: None,
+                };
+                Sim::Oneshot(SimServer::start(cfg, clock).map_err(failed)?)
+            }
+            StageBackend::Zaber => Sim::Zaber(
+                ZaberSimServer::start(ZaberSimParams::default(), clock, None).map_err(failed)?,
+            ),
+        }))
+    }
+
+    fn connect(&self, sim: Option<&Sim>) -> Result<Box<dyn TiltStage>, JobError> {
+        let (path, baud) = match (&self.port, sim) {
+            (PortChoice::Real { path, baud }, _) => (path.clone(), *baud),
+            (_, Some(s)) => (s.path(), 115_200),
+            _ => unreachable!("a simulated port always has a server"),
+        };
+        let transport =
+            SerialTransport::open(&path, baud).map_err(|source| JobError::Open { path, source })?;
+        let stage: Box<dyn TiltStage> = match self.backend {
+            StageBackend::Oneshot => {
+                Box::new(Stage::connect(transport, self.stage.clone()).map_err(sweep_err)?)
+            }
+            StageBackend::Zaber => {
+                let cfg = ZaberConfig {
+                    reply_timeout: self.stage.reply_timeout,
+                    backlash_overshoot_deg: self.stage.backlash_overshoot_deg,
+                    ..ZaberConfig::default()
+                };
+                Box::new(ZaberStage::connect(transport, cfg).map_err(sweep_err)?)
+            }
+        };
+        Ok(stage)
+    }
+
+    fn camera(&self, sim: Option<&Sim>) -> Result<Box<dyn FrameSource>, JobError> {
+        Ok(match &self.camera {
+            CameraChoice::Sim {
+                width,
+                height,
+                config,
+            } => {
+                let tilt: Box<dyn Fn(f64) -> f64 + Send> = match sim {
+                    Some(s) => s.tilt(self.plan.axis),
+                    None => Box::new(|commanded| commanded),
+                };
+                Box::new(SimCamera::new(
+                    &self.system,
+                    config.clone(),
+                    *width,
+                    *height,
+                    self.seed,
+                    tilt,
+                ))
+            }
+            CameraChoice::Command {
+                template,
+                timeout,
+                srgb,
+            } => {
+                let frames = self.out_dir.join("frames");
+                std::fs::create_dir_all(&frames).map_err(|e| JobError::Output {
+                    path: frames.display().to_string(),
+                    msg: e.to_string(),
+                })?;
+                Box::new(CommandCamera::new(template, &frames, *timeout, *srgb))
+            }
         })
     }
 
