@@ -127,3 +127,40 @@ fn retries_after_lost_replies() {
     assert!((got - 1.5).abs() < 1e-3);
     assert!(s.stats().retries > 0 && s.stats().timeouts > 0);
 }
+
+#[test]
+fn a_stall_ends_the_move_with_a_fault_that_names_the_cause() {
+    let p = ZaberSimParams {
+        stall_on_move: Some(2),
+        ..ZaberSimParams::default()
+    };
+    let h = ZaberSimHandle::new(p, Arc::new(ScaledClock::new(200.0)));
+    let mut s =
+        ZaberStage::connect(ZaberSimTransport::new(h.clone()), ZaberConfig::default()).unwrap();
+    s.home(1).unwrap();
+    s.move_to_deg(1, 1.0).unwrap();
+    let e = s.move_to_deg(1, 3.0).unwrap_err();
+    assert!(
+        matches!(&e, StageError::Zaber(ZaberError::Fault { warning, .. }) if warning == "FS"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("obstruction"), "{e}");
+    assert!((h.true_tilt_deg(1) - 2.0).abs() < 1e-3, "stopped halfway");
+    // Homing again clears it and the stage moves on.
+    s.home(1).unwrap();
+    assert!((s.move_to_deg(1, 3.0).unwrap() - 3.0).abs() < 1e-3);
+}
+
+#[test]
+fn stale_replies_and_alerts_are_not_taken_for_the_reply() {
+    let (mut s, _) = connect();
+    s.home(1).unwrap();
+    // A late reply to an old id, an alert and an info line arrive before the reply.
+    let before = s.link_stats().clone();
+    let old = (s.next_id + 50) % 100;
+    let lines = format!("@01 1 {old:02} OK IDLE -- 777\r\n!01 1 IDLE --\r\n#01 1 note\r\n");
+    s.rx.extend_from_slice(lines.as_bytes());
+    assert_eq!(s.position_deg(1).unwrap(), 0.0);
+    assert_eq!(s.link_stats().stale_replies, before.stale_replies + 1);
+    assert_eq!(s.link_stats().alerts, before.alerts + 2);
+}

@@ -8,7 +8,8 @@
 //! `move abs` runs a trapezoid (`crate::sim::motion::Profile`, built on
 //! `crate::protocol::motion::trapezoid_peak_and_time`); `stop` decelerates, `estop`
 //! stops at once, both raise `NI`. Rejections: `BADCOMMAND`, `BADDATA`, `BADAXIS`,
-//! `DEVICEONLY`; a line with a wrong checksum is ignored. A model, not the firmware.
+//! `DEVICEONLY`; a line with a wrong checksum is ignored; an optional stall stops a
+//! move halfway with `FS`. A model, not the firmware.
 
 use crate::sim::motion::Profile;
 use crate::stage::zaber::codec::{AxisStatus, Reply, ReplyFlag, Request, encode_reply};
@@ -38,6 +39,8 @@ pub struct ZaberSimParams {
     pub accel: f64,
     /// Where the axis is at power-up, degrees (unknown to the host until homed).
     pub power_up_deg: f64,
+    /// The `move abs` (counted from 1) that stalls halfway and raises `FS`; `None`: never.
+    pub stall_on_move: Option<u32>,
 }
 
 impl Default for ZaberSimParams {
@@ -54,6 +57,7 @@ impl Default for ZaberSimParams {
             maxspeed: 20.0 * 64.0 / 0.015,
             accel: 200.0 * 64.0 / 0.015,
             power_up_deg: 3.7,
+            stall_on_move: None,
         }
     }
 }
@@ -72,6 +76,8 @@ struct Axis {
     homing: bool,
     homed: bool,
     interrupted: bool,
+    stalling: bool,
+    stalled: bool,
 }
 
 impl Axis {
@@ -98,10 +104,13 @@ impl Axis {
                 self.homed = true;
                 self.base = 0.0;
             }
+            self.stalled = std::mem::take(&mut self.stalling);
         }
     }
     fn warning(&self) -> &'static str {
-        if !self.homed {
+        if self.stalled {
+            "FS"
+        } else if !self.homed {
             "WR"
         } else if self.interrupted {
             "NI"
@@ -116,6 +125,7 @@ impl Axis {
 pub struct ZaberDevice {
     p: ZaberSimParams,
     axes: Vec<Axis>,
+    moves: u32,
 }
 
 type Answer = Result<(String, Option<AxisStatus>), &'static str>;
@@ -129,10 +139,13 @@ impl ZaberDevice {
             homing: false,
             homed: false,
             interrupted: false,
+            stalling: false,
+            stalled: false,
         };
         Self {
             axes: vec![a; p.axes.max(1) as usize],
             p,
+            moves: 0,
         }
     }
 
@@ -212,7 +225,7 @@ impl ZaberDevice {
             .iter()
             .map(Axis::warning)
             .collect();
-        ["WR", "NI"]
+        ["FS", "WR", "NI"]
             .into_iter()
             .find(|w| ws.contains(w))
             .unwrap_or("--")
@@ -284,6 +297,8 @@ impl ZaberDevice {
             a.homing = true;
             a.homed = false;
             a.interrupted = false;
+            a.stalling = false;
+            a.stalled = false;
         }
         Ok(("0".into(), Some(AxisStatus::Busy)))
     }
@@ -297,10 +312,19 @@ impl ZaberDevice {
         if target < lo || target > hi || self.axes[range.clone()].iter().any(|a| !a.homed) {
             return Err("BADDATA");
         }
+        self.moves += 1;
+        let stall = self.p.stall_on_move == Some(self.moves);
         for i in range {
             let from = self.axes[i].pos(now);
-            let p = self.trapezoid(from, target as f64);
+            let end = if stall {
+                (from + target as f64) / 2.0
+            } else {
+                target as f64
+            };
+            let p = self.trapezoid(from, end);
             let a = &mut self.axes[i];
+            a.stalling = stall;
+            a.stalled = false;
             a.interrupted = a.motion.is_some();
             a.base = from;
             a.motion = Some((p, now));
