@@ -202,3 +202,38 @@ fn gonio_calibrate_sweeps_a_zaber_stage_on_its_port_and_oneshot_refuses_it() {
     );
     assert!(terminate(&mut s).success());
 }
+
+#[test]
+fn stage_auto_finds_either_protocol_by_identification() {
+    use oneshot_brdf::calib::sweepfile::SweepFile;
+    let dir = tempfile::tempdir().unwrap();
+    for (protocol, backend) in [("zaber", "zaber"), ("oneshot", "oneshot")] {
+        let mut s = sim(&["--protocol", protocol, "--time-scale", "400"]);
+        let port = port_of(&mut s);
+        let out = dir.path().join(protocol);
+        let o = Command::new(env!("CARGO_BIN_EXE_gonio-calibrate"))
+            .args([
+                "--port",
+                &port,
+                "--stage",
+                "auto",
+                "--sim-camera",
+                "--to",
+                "0.3",
+            ])
+            .args(["--reply-timeout-ms", "200", "-o"])
+            .arg(&out)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{protocol}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let sweep = SweepFile::read(&out.join("sweep.csv"), false).unwrap();
+        let stage: serde_json::Value = serde_json::from_str(&sweep.meta["stage"]).unwrap();
+        assert_eq!(stage["backend"].as_str(), Some(backend), "{protocol}");
+        assert!(terminate(&mut s).success());
+    }
+}

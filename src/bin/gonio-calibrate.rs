@@ -64,6 +64,8 @@ enum StageKind {
     Oneshot,
     /// Zaber ASCII.
     Zaber,
+    /// Whichever answers a read-only identification (never a move).
+    Auto,
 }
 
 #[derive(Args, Debug)]
@@ -82,8 +84,9 @@ struct PortArgs {
     simulate: bool,
     /// Protocol the stage speaks: oneshot (our goniometer firmware,
     /// firmware-protocol/PROTOCOL.md) or zaber (Zaber ASCII, e.g. an X-RSW60A rotary
-    /// stage; firmware-protocol/vendors/zaber-ascii.md). With --simulate it picks the
-    /// simulated stage.
+    /// stage; firmware-protocol/vendors/zaber-ascii.md), or auto (whichever answers
+    /// read-only identification queries; nothing moves). With --simulate it picks the
+    /// simulated stage (auto: oneshot).
     #[arg(long, value_enum, default_value_t = StageKind::Oneshot)]
     stage: StageKind,
     /// With --port and no --camera-cmd: take frames from the simulated camera at the
@@ -346,6 +349,7 @@ fn run_sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<(), JobError> {
         backend: match a.port.stage {
             StageKind::Oneshot => StageBackend::Oneshot,
             StageKind::Zaber => StageBackend::Zaber,
+            StageKind::Auto => StageBackend::Auto,
         },
     };
     let bar = indicatif::ProgressBar::new(0);

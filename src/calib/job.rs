@@ -59,6 +59,14 @@ pub enum JobError {
     /// A bad option.
     #[error("{0}")]
     Usage(String),
+    /// No stage answered in any protocol.
+    #[error(
+        "no stage on {path} answered in the oneshot or the zaber protocol (identification only, nothing moved): check --port, --baud and the power, or name the protocol with --stage"
+    )]
+    NoStage {
+        /// Port.
+        path: String,
+    },
     /// The stage's port could not be opened.
     #[error(
         "cannot open {path}: {source}: check --port, the cable and permissions (dialout group)"
@@ -174,6 +182,9 @@ pub enum StageBackend {
     Oneshot,
     /// Zaber ASCII (firmware-protocol/vendors/zaber-ascii.md).
     Zaber,
+    /// Whichever of the two the stage answers, found by read-only identification
+    /// (never a move); the `oneshot` simulator under `--simulate`.
+    Auto,
 }
 
 /// What a sweep job did.
@@ -335,6 +346,14 @@ pub fn fit_frames_dir(
     Ok((out, files))
 }
 
+/// Why connecting with one backend failed.
+enum Probe {
+    /// The port could not be opened (no other backend will do better).
+    Open(JobError),
+    /// The stage did not answer in this protocol.
+    Stage(StageError),
+}
+
 /// The simulated stage a `--simulate` job runs on.
 enum Sim {
     /// The `oneshot` GT-2 firmware.
@@ -486,7 +505,7 @@ impl SweepJob {
             |e: std::io::Error| JobError::Usage(format!("cannot start the simulated stage: {e}"));
         let clock = Arc::new(ScaledClock::new(*time_scale));
         Ok(Some(match self.backend {
-            StageBackend::Oneshot => {
+            StageBackend::Oneshot | StageBackend::Auto => {
                 let cfg = SimConfig {
                     params: (**params).clone(),
                     motion_faults: motion.clone(),
@@ -503,24 +522,70 @@ impl SweepJob {
     }
 
     fn connect(&self, sim: Option<&Sim>) -> Result<Box<dyn TiltStage>, JobError> {
-        let (path, baud) = match (&self.port, sim) {
-            (PortChoice::Real { path, baud }, _) => (path.clone(), *baud),
-            (_, Some(s)) => (s.path(), 115_200),
+        let (path, baud, backend) = match (&self.port, sim) {
+            (PortChoice::Real { path, baud }, _) => (path.clone(), *baud, self.backend),
+            (_, Some(s @ Sim::Oneshot(_))) => (s.path(), 115_200, StageBackend::Oneshot),
+            (_, Some(s @ Sim::Zaber(_))) => (s.path(), 115_200, StageBackend::Zaber),
             _ => unreachable!("a simulated port always has a server"),
         };
-        let transport =
-            SerialTransport::open(&path, baud).map_err(|source| JobError::Open { path, source })?;
-        let stage: Box<dyn TiltStage> = match self.backend {
-            StageBackend::Oneshot => {
-                Box::new(Stage::connect(transport, self.stage.clone()).map_err(sweep_err)?)
+        let backend = match backend {
+            StageBackend::Auto => self.probe(&path, baud)?,
+            b => b,
+        };
+        self.connect_as(backend, &path, baud, false)
+            .map_err(|e| match e {
+                Probe::Stage(e) => sweep_err(e),
+                Probe::Open(e) => e,
+            })
+    }
+
+    /// Which protocol the stage on `path` answers, by read-only identification only
+    /// (oneshot `id`; Zaber `get deviceid`, `get version`, …): never a move.
+    fn probe(&self, path: &str, baud: u32) -> Result<StageBackend, JobError> {
+        for b in [StageBackend::Oneshot, StageBackend::Zaber] {
+            match self.connect_as(b, path, baud, true) {
+                Ok(_) => return Ok(b),
+                Err(Probe::Open(e)) => return Err(e),
+                Err(Probe::Stage(_)) => {}
             }
+        }
+        Err(JobError::NoStage { path: path.into() })
+    }
+
+    /// Connects with `backend`; `quick` retries once only (for probing).
+    fn connect_as(
+        &self,
+        backend: StageBackend,
+        path: &str,
+        baud: u32,
+        quick: bool,
+    ) -> Result<Box<dyn TiltStage>, Probe> {
+        let transport = SerialTransport::open(path, baud).map_err(|source| {
+            Probe::Open(JobError::Open {
+                path: path.into(),
+                source,
+            })
+        })?;
+        let stage: Box<dyn TiltStage> = match backend {
             StageBackend::Zaber => {
                 let cfg = ZaberConfig {
                     reply_timeout: self.stage.reply_timeout,
                     backlash_overshoot_deg: self.stage.backlash_overshoot_deg,
+                    retries: if quick {
+                        1
+                    } else {
+                        ZaberConfig::default().retries
+                    },
                     ..ZaberConfig::default()
                 };
-                Box::new(ZaberStage::connect(transport, cfg).map_err(sweep_err)?)
+                Box::new(ZaberStage::connect(transport, cfg).map_err(Probe::Stage)?)
+            }
+            _ => {
+                let mut cfg = self.stage.clone();
+                if quick {
+                    cfg.retries = 1;
+                }
+                Box::new(Stage::connect(transport, cfg).map_err(Probe::Stage)?)
             }
         };
         Ok(stage)
