@@ -49,6 +49,7 @@ fn sweep_job(
         system: SystemDefinition::default(),
         seed,
         stage: StageConfig::default(),
+        backend: Default::default(),
     }
 }
 

@@ -15,7 +15,10 @@ use crate::sim::clock::ScaledClock;
 use crate::sim::firmware::{MotionFaults, StageParams};
 use crate::sim::server::{LinkFaults, LinkStats, SimConfig, SimServer};
 use crate::stage::driver::DriverStats;
-use crate::stage::{SerialTransport, Stage, StageConfig};
+use crate::stage::zaber::serve::ZaberSimServer;
+use crate::stage::zaber::sim::ZaberSimParams;
+use crate::stage::zaber::{ZaberConfig, ZaberStage};
+use crate::stage::{SerialTransport, Stage, StageConfig, StageError, TiltStage};
 use crate::system::SystemDefinition;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -56,6 +59,14 @@ pub enum JobError {
     /// A bad option.
     #[error("{0}")]
     Usage(String),
+    /// No stage answered in any protocol.
+    #[error(
+        "no stage on {path} answered in the oneshot or the zaber protocol (identification only, nothing moved): check --port, --baud and the power, or name the protocol with --stage"
+    )]
+    NoStage {
+        /// Port.
+        path: String,
+    },
     /// The stage's port could not be opened.
     #[error(
         "cannot open {path}: {source}: check --port, the cable and permissions (dialout group)"
@@ -157,8 +168,23 @@ pub struct SweepJob {
     pub system: SystemDefinition,
     /// Seed of the simulation.
     pub seed: u64,
-    /// Driver settings.
+    /// Driver settings (the reply timeout and backlash overshoot apply to every backend).
     pub stage: StageConfig,
+    /// Which protocol the stage speaks.
+    pub backend: StageBackend,
+}
+
+/// Which protocol the stage speaks (`gonio-calibrate --stage`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StageBackend {
+    /// Our own goniometer protocol (firmware-protocol/PROTOCOL.md).
+    #[default]
+    Oneshot,
+    /// Zaber ASCII (firmware-protocol/vendors/zaber-ascii.md).
+    Zaber,
+    /// Whichever of the two the stage answers, found by read-only identification
+    /// (never a move); the `oneshot` simulator under `--simulate`.
+    Auto,
 }
 
 /// What a sweep job did.
@@ -328,6 +354,56 @@ pub fn fit_frames_dir(
     Ok((out, files))
 }
 
+/// Why connecting with one backend failed.
+enum Probe {
+    /// The port could not be opened (no other backend will do better).
+    Open(JobError),
+    /// The stage did not answer in this protocol.
+    Stage(StageError),
+}
+
+/// The simulated stage a `--simulate` job runs on.
+enum Sim {
+    /// The `oneshot` GT-2 firmware.
+    Oneshot(SimServer),
+    /// The Zaber ASCII device.
+    Zaber(ZaberSimServer),
+}
+
+impl Sim {
+    fn path(&self) -> String {
+        match self {
+            Sim::Oneshot(s) => s.path().display().to_string(),
+            Sim::Zaber(s) => s.path().display().to_string(),
+        }
+    }
+
+    /// The plate's true tilt about `axis`, for the simulated camera.
+    fn tilt(&self, axis: u8) -> Box<dyn Fn(f64) -> f64 + Send> {
+        match self {
+            Sim::Oneshot(s) => {
+                let h = s.handle().clone();
+                Box::new(move |_| h.true_tilt_deg(axis))
+            }
+            Sim::Zaber(s) => {
+                let h = s.handle().clone();
+                Box::new(move |_| h.true_tilt_deg(axis))
+            }
+        }
+    }
+
+    fn link_stats(&self) -> Option<LinkStats> {
+        match self {
+            Sim::Oneshot(s) => Some(s.handle().stats()),
+            Sim::Zaber(_) => None,
+        }
+    }
+}
+
+fn sweep_err(e: StageError) -> JobError {
+    JobError::Sweep(e.into())
+}
+
 impl SweepJob {
     /// Runs the sweep (resuming if asked) and fits it.
     pub fn run(
@@ -336,33 +412,110 @@ impl SweepJob {
         progress: impl FnMut(usize, usize, &SweepRow, Option<&UnusableFrame>),
     ) -> Result<SweepReport, JobError> {
         check_plan(&self.plan, &self.system)?;
-        if let PortChoice::Simulate {
+        self.validate_sim()?;
+        std::fs::create_dir_all(&self.out_dir).map_err(|e| JobError::Output {
+            path: self.out_dir.display().to_string(),
+            msg: e.to_string(),
+        })?;
+        let sim = self.start_sim()?;
+        let mut stage = self.connect(sim.as_ref())?;
+        self.check_travel(stage.as_ref())?;
+        stage
+            .home(self.plan.axis)
+            .map_err(|e| JobError::Sweep(e.into()))?;
+        let mut camera = self.camera(sim.as_ref())?;
+        let mut meta = BTreeMap::new();
+        meta.insert(
+            "stage".into(),
+            serde_json::to_string(&stage.metadata()).unwrap_or_default(),
+        );
+        meta.insert(
+            "system".into(),
+            serde_json::to_string(&self.system).unwrap_or_default(),
+        );
+        meta.insert("camera".into(), camera.describe().to_string());
+        meta.insert(
+            "roi".into(),
+            serde_json::to_string(&self.roi).unwrap_or_default(),
+        );
+        meta.insert("date".into(), record_date());
+        let sweep_path = self.out_dir.join("sweep.csv");
+        let outcome = run_sweep(
+            stage.as_mut(),
+            camera.as_mut(),
+            &self.plan,
+            &self.roi,
+            &sweep_path,
+            &meta,
+            self.resume,
+            stop,
+            progress,
+        )?;
+        let (out, mut files) = fit_sweep_file(&sweep_path, &self.out_dir.join("fit.json"))?;
+        files.insert(0, sweep_path);
+        Ok(SweepReport {
+            measured: outcome.measured,
+            files,
+            residual_rms_deg: out.fit.residuals.rms_deg,
+            residual_max_deg: out.fit.residuals.max_abs_deg,
+            heldout_rms_deg: out.fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN),
+            heldout_max_deg: out.fit.residuals.heldout_max_deg.unwrap_or(f64::NAN),
+            valid_theta_deg: [out.fit.valid.theta_min_deg, out.fit.valid.theta_max_deg],
+            dead_zone_theta_deg: out.fit.dead_zone.theta_max_deg,
+            driver: stage.stats(),
+            link: sim.as_ref().and_then(Sim::link_stats),
+            unusable: outcome.unusable,
+        })
+    }
+
+    fn validate_sim(&self) -> Result<(), JobError> {
+        let PortChoice::Simulate {
             time_scale,
             link,
             motion,
             ..
         } = &self.port
-        {
-            let bad = |m: String| JobError::Usage(format!("simulated stage: {m}"));
-            link.validate().map_err(|e| bad(e.to_string()))?;
-            motion.validate().map_err(|e| bad(e.to_string()))?;
-            if !(time_scale.is_finite() && *time_scale > 0.0) {
-                return Err(bad(format!(
-                    "--sim-time-scale must be positive, got {time_scale}"
-                )));
-            }
+        else {
+            return Ok(());
+        };
+        let bad = |m: String| JobError::Usage(format!("simulated stage: {m}"));
+        link.validate().map_err(|e| bad(e.to_string()))?;
+        motion.validate().map_err(|e| bad(e.to_string()))?;
+        if !(time_scale.is_finite() && *time_scale > 0.0) {
+            return Err(bad(format!(
+                "--sim-time-scale must be positive, got {time_scale}"
+            )));
         }
-        std::fs::create_dir_all(&self.out_dir).map_err(|e| JobError::Output {
-            path: self.out_dir.display().to_string(),
-            msg: e.to_string(),
-        })?;
-        let sim = match &self.port {
-            PortChoice::Simulate {
-                time_scale,
-                link,
-                motion,
-                params,
-            } => {
+        let faulty = *link
+            != LinkFaults {
+                reconnect_ms: link.reconnect_ms,
+                delay_ms: link.delay_ms,
+                ..Default::default()
+            }
+            || *motion != MotionFaults::default();
+        if self.backend == StageBackend::Zaber && faulty {
+            return Err(bad(
+                "link and motion faults are simulated for --stage oneshot only: drop the --sim-* fault options".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn start_sim(&self) -> Result<Option<Sim>, JobError> {
+        let PortChoice::Simulate {
+            time_scale,
+            link,
+            motion,
+            params,
+        } = &self.port
+        else {
+            return Ok(None);
+        };
+        let failed =
+            |e: std::io::Error| JobError::Usage(format!("cannot start the simulated stage: {e}"));
+        let clock = Arc::new(ScaledClock::new(*time_scale));
+        Ok(Some(match self.backend {
+            StageBackend::Oneshot | StageBackend::Auto => {
                 let cfg = SimConfig {
                     params: (**params).clone(),
                     motion_faults: motion.clone(),
@@ -370,39 +523,93 @@ impl SweepJob {
                     seed: self.seed,
                     link_path: None,
                 };
-                Some(
-                    SimServer::start(cfg, Arc::new(ScaledClock::new(*time_scale))).map_err(
-                        |e| JobError::Usage(format!("cannot start the simulated stage: {e}")),
-                    )?,
-                )
+                Sim::Oneshot(SimServer::start(cfg, clock).map_err(failed)?)
             }
-            PortChoice::Real { .. } => None,
-        };
-        let (path, baud) = match (&self.port, &sim) {
-            (PortChoice::Real { path, baud }, _) => (path.clone(), *baud),
-            (_, Some(s)) => (s.path().display().to_string(), 115_200),
+            StageBackend::Zaber => Sim::Zaber(
+                ZaberSimServer::start(ZaberSimParams::default(), clock, None).map_err(failed)?,
+            ),
+        }))
+    }
+
+    fn connect(&self, sim: Option<&Sim>) -> Result<Box<dyn TiltStage>, JobError> {
+        let (path, baud, backend) = match (&self.port, sim) {
+            (PortChoice::Real { path, baud }, _) => (path.clone(), *baud, self.backend),
+            (_, Some(s @ Sim::Oneshot(_))) => (s.path(), 115_200, StageBackend::Oneshot),
+            (_, Some(s @ Sim::Zaber(_))) => (s.path(), 115_200, StageBackend::Zaber),
             _ => unreachable!("a simulated port always has a server"),
         };
-        let transport =
-            SerialTransport::open(&path, baud).map_err(|source| JobError::Open { path, source })?;
-        let mut stage =
-            Stage::connect(transport, self.stage.clone()).map_err(|e| JobError::Sweep(e.into()))?;
-        self.check_travel(&stage)?;
-        stage
-            .home(self.plan.axis)
-            .map_err(|e| JobError::Sweep(e.into()))?;
-        let mut camera: Box<dyn FrameSource> = match &self.camera {
+        let backend = match backend {
+            StageBackend::Auto => self.probe(&path, baud)?,
+            b => b,
+        };
+        self.connect_as(backend, &path, baud, false)
+            .map_err(|e| match e {
+                Probe::Stage(e) => sweep_err(e),
+                Probe::Open(e) => e,
+            })
+    }
+
+    /// Which protocol the stage on `path` answers, by read-only identification only
+    /// (oneshot `id`; Zaber `get deviceid`, `get version`, …): never a move.
+    fn probe(&self, path: &str, baud: u32) -> Result<StageBackend, JobError> {
+        for b in [StageBackend::Oneshot, StageBackend::Zaber] {
+            match self.connect_as(b, path, baud, true) {
+                Ok(_) => return Ok(b),
+                Err(Probe::Open(e)) => return Err(e),
+                Err(Probe::Stage(_)) => {}
+            }
+        }
+        Err(JobError::NoStage { path: path.into() })
+    }
+
+    /// Connects with `backend`; `quick` retries once only (for probing).
+    fn connect_as(
+        &self,
+        backend: StageBackend,
+        path: &str,
+        baud: u32,
+        quick: bool,
+    ) -> Result<Box<dyn TiltStage>, Probe> {
+        let transport = SerialTransport::open(path, baud).map_err(|source| {
+            Probe::Open(JobError::Open {
+                path: path.into(),
+                source,
+            })
+        })?;
+        let stage: Box<dyn TiltStage> = match backend {
+            StageBackend::Zaber => {
+                let cfg = ZaberConfig {
+                    reply_timeout: self.stage.reply_timeout,
+                    backlash_overshoot_deg: self.stage.backlash_overshoot_deg,
+                    retries: if quick {
+                        1
+                    } else {
+                        ZaberConfig::default().retries
+                    },
+                    ..ZaberConfig::default()
+                };
+                Box::new(ZaberStage::connect(transport, cfg).map_err(Probe::Stage)?)
+            }
+            _ => {
+                let mut cfg = self.stage.clone();
+                if quick {
+                    cfg.retries = 1;
+                }
+                Box::new(Stage::connect(transport, cfg).map_err(Probe::Stage)?)
+            }
+        };
+        Ok(stage)
+    }
+
+    fn camera(&self, sim: Option<&Sim>) -> Result<Box<dyn FrameSource>, JobError> {
+        Ok(match &self.camera {
             CameraChoice::Sim {
                 width,
                 height,
                 config,
             } => {
-                let tilt: Box<dyn Fn(f64) -> f64 + Send> = match &sim {
-                    Some(s) => {
-                        let h = s.handle().clone();
-                        let axis = self.plan.axis;
-                        Box::new(move |_| h.true_tilt_deg(axis))
-                    }
+                let tilt: Box<dyn Fn(f64) -> f64 + Send> = match sim {
+                    Some(s) => s.tilt(self.plan.axis),
                     None => Box::new(|commanded| commanded),
                 };
                 Box::new(SimCamera::new(
@@ -426,55 +633,13 @@ impl SweepJob {
                 })?;
                 Box::new(CommandCamera::new(template, &frames, *timeout, *srgb))
             }
-        };
-        let mut meta = BTreeMap::new();
-        meta.insert(
-            "stage".into(),
-            serde_json::to_string(stage.identity()).unwrap_or_default(),
-        );
-        meta.insert(
-            "system".into(),
-            serde_json::to_string(&self.system).unwrap_or_default(),
-        );
-        meta.insert("camera".into(), camera.describe().to_string());
-        meta.insert(
-            "roi".into(),
-            serde_json::to_string(&self.roi).unwrap_or_default(),
-        );
-        meta.insert("date".into(), record_date());
-        let sweep_path = self.out_dir.join("sweep.csv");
-        let outcome = run_sweep(
-            &mut stage,
-            camera.as_mut(),
-            &self.plan,
-            &self.roi,
-            &sweep_path,
-            &meta,
-            self.resume,
-            stop,
-            progress,
-        )?;
-        let (out, mut files) = fit_sweep_file(&sweep_path, &self.out_dir.join("fit.json"))?;
-        files.insert(0, sweep_path);
-        Ok(SweepReport {
-            measured: outcome.measured,
-            files,
-            residual_rms_deg: out.fit.residuals.rms_deg,
-            residual_max_deg: out.fit.residuals.max_abs_deg,
-            heldout_rms_deg: out.fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN),
-            heldout_max_deg: out.fit.residuals.heldout_max_deg.unwrap_or(f64::NAN),
-            valid_theta_deg: [out.fit.valid.theta_min_deg, out.fit.valid.theta_max_deg],
-            dead_zone_theta_deg: out.fit.dead_zone.theta_max_deg,
-            driver: stage.stats().clone(),
-            link: sim.as_ref().map(|s| s.handle().stats()),
-            unusable: outcome.unusable,
         })
     }
 
     /// Refuses a plan outside the stage's travel before the first move.
-    fn check_travel<T: crate::stage::Transport>(&self, stage: &Stage<T>) -> Result<(), JobError> {
+    fn check_travel(&self, stage: &dyn TiltStage) -> Result<(), JobError> {
         let axis = self.plan.axis;
-        let Some((lo, hi)) = stage.travel_deg(axis) else {
+        let Some((lo, hi)) = stage.identity().travel(axis) else {
             return Err(JobError::Usage(format!(
                 "--axis {axis}: the stage has {} axes",
                 stage.identity().axes
