@@ -15,7 +15,9 @@
 //!
 //! Units as in [`super`]: heights µm, slopes tan α.
 
-use super::correct::{DefectCorrected, Gate, central_slope_sq, discrete_slope_sq, rough_cells};
+use super::correct::{
+    DefectCorrected, Gate, central_slope_sq, discrete_slope_sq, rough_cells_except,
+};
 use super::fmm::{FastMarching, Stencil};
 use super::{Cell, HeightSolver, Problem, Solution, SolverError};
 
@@ -52,10 +54,20 @@ pub struct Auto {
 
 /// The share of a problem's unknown cells that the first march finds rough.
 pub fn rough_share(p: &Problem, first: &[f64], gate: Gate) -> f64 {
+    rough_share_except(p, first, gate, &[])
+}
+
+/// [`rough_share`], the cells marked in `skip` (given heights) not taken as rough.
+fn rough_share_except(p: &Problem, first: &[f64], gate: Gate, skip: &[bool]) -> f64 {
     let lo = discrete_slope_sq(first, p, 2);
     let hi = central_slope_sq(first, p);
-    let defect: Vec<f64> = lo.iter().zip(&hi).map(|(a, b)| a - b).collect();
-    let rough = rough_cells(&defect, first, p, gate);
+    let mut defect: Vec<f64> = lo.iter().zip(&hi).map(|(a, b)| a - b).collect();
+    for (d, s) in defect.iter_mut().zip(skip) {
+        if *s {
+            *d = 0.0;
+        }
+    }
+    let rough = rough_cells_except(&defect, first, p, gate, skip);
     let unknown = p.cells.iter().filter(|c| **c == Cell::Unknown).count();
     let n = rough
         .iter()
@@ -71,10 +83,30 @@ impl HeightSolver for Auto {
     }
 
     fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
+        self.solve_with_heights(p, &[])
+    }
+}
+
+impl Auto {
+    /// [`HeightSolver::solve`] with some unknown cells' heights given
+    /// (`(cell index, height µm)`, e.g. a contact line's band,
+    /// [`super::contact`]), kept by both marches; the given cells do not count as
+    /// rough (their stencils may reach across the edge they stand for).
+    pub fn solve_with_heights(
+        &self,
+        p: &Problem,
+        given: &[(usize, f64)],
+    ) -> Result<Solution, SolverError> {
         let t0 = std::time::Instant::now();
         p.validate()?;
-        let plain = FastMarching::new(2, Stencil::Four).solve(p)?;
-        let share = rough_share(p, &plain.height_um, self.params.gate);
+        let plain = FastMarching::new(2, Stencil::Four).solve_with_heights(p, given)?;
+        let mut skip = vec![false; if given.is_empty() { 0 } else { p.cells.len() }];
+        let n = skip.len();
+        given
+            .iter()
+            .filter(|g| g.0 < n)
+            .for_each(|g| skip[g.0] = true);
+        let share = rough_share_except(p, &plain.height_um, self.params.gate, &skip);
         let mut sol = if share > self.params.max_rough_share {
             plain
         } else {
@@ -83,7 +115,7 @@ impl HeightSolver for Auto {
                 corrections: self.params.corrections,
                 gate: Some(self.params.gate),
             }
-            .solve(p)?
+            .solve_with_heights(p, given)?
         };
         sol.report.solver = format!("auto:{}", sol.report.solver);
         sol.report.elapsed = t0.elapsed();

@@ -212,6 +212,22 @@ pub fn rim_values(p: &Problem) -> Vec<(usize, f64)> {
     out
 }
 
+/// `rim` with `given` added (valid unknown cells, finite heights), `given` winning
+/// where both hold a cell.
+fn merge_heights(rim: Vec<(usize, f64)>, given: &[(usize, f64)], p: &Problem) -> Vec<(usize, f64)> {
+    if given.is_empty() {
+        return rim;
+    }
+    let mut all: std::collections::BTreeMap<usize, f64> = rim.into_iter().collect();
+    all.extend(
+        given
+            .iter()
+            .copied()
+            .filter(|&(k, v)| p.cells.get(k) == Some(&Cell::Unknown) && v.is_finite()),
+    );
+    all.into_iter().collect()
+}
+
 /// Cells within this many of a non-smooth cell are not corrected (the reach of the
 /// five-point central stencil).
 const GATE_REACH: isize = 2;
@@ -242,6 +258,18 @@ pub struct Gate {
 /// where the derivative jumps by J, at a crease, a ridge or an apex, it is J·h).
 /// f is floored at [`SLOPE_FLOOR`] of the largest slope.
 pub fn rough_cells(defect: &[f64], u: &[f64], p: &Problem, gate: Gate) -> Vec<bool> {
+    rough_cells_except(defect, u, p, gate, &[])
+}
+
+/// [`rough_cells`] with the cells marked in `skip` (given heights) never taken as rough
+/// themselves (their neighbours may still be, by dilation from others).
+pub(super) fn rough_cells_except(
+    defect: &[f64],
+    u: &[f64],
+    p: &Problem,
+    gate: Gate,
+    skip: &[bool],
+) -> Vec<bool> {
     let f_max = p.slope.iter().copied().fold(0.0, f64::max);
     let (nx, ny) = (p.nx as isize, p.ny as isize);
     let at = |x: isize, y: isize| {
@@ -269,7 +297,7 @@ pub fn rough_cells(defect: &[f64], u: &[f64], p: &Problem, gate: Gate) -> Vec<bo
     };
     let mut rough = vec![false; defect.len()];
     for (k, d) in defect.iter().enumerate() {
-        if p.cells[k] != Cell::Unknown {
+        if p.cells[k] != Cell::Unknown || skip.get(k) == Some(&true) {
             continue;
         }
         let f = p.slope[k].max(SLOPE_FLOOR * f_max);
@@ -306,10 +334,32 @@ impl HeightSolver for DefectCorrected {
     }
 
     fn solve(&self, p: &Problem) -> Result<Solution, SolverError> {
+        self.solve_with_heights(p, &[])
+    }
+}
+
+impl DefectCorrected {
+    /// [`HeightSolver::solve`] with some unknown cells' heights given
+    /// (`(cell index, height µm)`, e.g. a contact line's band,
+    /// [`super::contact`]): they are kept through every march, as the sub-cell edge
+    /// heights are, and win over those where both give one.
+    pub fn solve_with_heights(
+        &self,
+        p: &Problem,
+        given: &[(usize, f64)],
+    ) -> Result<Solution, SolverError> {
         let t0 = Instant::now();
         p.validate()?;
         let fm = FastMarching::new(self.base, Stencil::Four);
-        let rim = rim_values(p);
+        let rim = merge_heights(rim_values(p), given, p);
+        // Given cells keep their heights, so their defect (whose stencils may reach
+        // the reference) must not leak into their neighbours' through the smoothing.
+        let mut skip = vec![false; if given.is_empty() { 0 } else { p.cells.len() }];
+        let n = skip.len();
+        given
+            .iter()
+            .filter(|g| g.0 < n)
+            .for_each(|g| skip[g.0] = true);
         let mut sol = fm.solve_fixed(p, &rim);
         let mut iterations = sol.report.iterations;
         let mut change = 0.0f64;
@@ -318,9 +368,15 @@ impl HeightSolver for DefectCorrected {
             let g_lo = discrete_slope_sq(&sol.height_um, p, self.base);
             let g_hi = central_slope_sq(&sol.height_um, p);
             let mut defect: Vec<f64> = g_lo.iter().zip(&g_hi).map(|(a, b)| a - b).collect();
+            for (d, s) in defect.iter_mut().zip(&skip) {
+                if *s {
+                    *d = 0.0;
+                }
+            }
             if let Some(gate) = self.gate {
-                let mask =
-                    rough.get_or_insert_with(|| rough_cells(&defect, &sol.height_um, p, gate));
+                let mask = rough.get_or_insert_with(|| {
+                    rough_cells_except(&defect, &sol.height_um, p, gate, &skip)
+                });
                 for (d, r) in defect.iter_mut().zip(mask.iter()) {
                     if *r {
                         *d = 0.0;
