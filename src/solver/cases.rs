@@ -133,6 +133,143 @@ pub fn pyramid(n: usize, slope: f64) -> Case {
     constant_slope(n, slope, |x, y| Some(1000.0 - x.abs().max(y.abs())))
 }
 
+/// A droplet's footprint: an ellipse of semi-axes `axes_um` turned by `rot_deg` about
+/// `centre_um`, its radius modulated by lobes `1 + Σ εₖ cos kψ` (ψ the angle in the
+/// ellipse's normalised frame; no lobes: the ellipse).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Footprint {
+    /// Centre, µm.
+    pub centre_um: [f64; 2],
+    /// Semi-axes, µm.
+    pub axes_um: [f64; 2],
+    /// Turn of the first axis from +x, degrees.
+    pub rot_deg: f64,
+    /// `(k, εₖ)`: the lobes.
+    pub lobes: Vec<(u32, f64)>,
+}
+
+impl Footprint {
+    /// A circle of radius `r_um` about `centre_um`.
+    pub fn circle(centre_um: [f64; 2], r_um: f64) -> Self {
+        Self {
+            centre_um,
+            axes_um: [r_um, r_um],
+            rot_deg: 0.0,
+            lobes: Vec::new(),
+        }
+    }
+
+    /// The normalised radius q (1 on the contact line) at (x, y) µm.
+    fn q(&self, x: f64, y: f64) -> f64 {
+        let (s, c) = self.rot_deg.to_radians().sin_cos();
+        let (dx, dy) = (x - self.centre_um[0], y - self.centre_um[1]);
+        let (u, v) = (
+            (c * dx + s * dy) / self.axes_um[0],
+            (-s * dx + c * dy) / self.axes_um[1],
+        );
+        let psi = v.atan2(u);
+        let lobes: f64 = self
+            .lobes
+            .iter()
+            .map(|&(k, e)| e * (k as f64 * psi).cos())
+            .sum();
+        u.hypot(v) / (1.0 + lobes)
+    }
+
+    /// |∇q| at (x, y), per µm (central differences, δ = 1e-4 µm).
+    fn grad_q(&self, x: f64, y: f64) -> f64 {
+        let d = 1e-4;
+        let gx = (self.q(x + d, y) - self.q(x - d, y)) / (2.0 * d);
+        let gy = (self.q(x, y + d) - self.q(x, y - d)) / (2.0 * d);
+        gx.hypot(gy)
+    }
+
+    /// The contact line's point at angle ψ of the normalised frame, µm.
+    fn line_point(&self, psi: f64) -> (f64, f64) {
+        let lobes: f64 = self
+            .lobes
+            .iter()
+            .map(|&(k, e)| e * (k as f64 * psi).cos())
+            .sum();
+        let (u, v) = (
+            self.axes_um[0] * (1.0 + lobes) * psi.cos(),
+            self.axes_um[1] * (1.0 + lobes) * psi.sin(),
+        );
+        let (s, c) = self.rot_deg.to_radians().sin_cos();
+        (
+            self.centre_um[0] + c * u - s * v,
+            self.centre_um[1] + s * u + c * v,
+        )
+    }
+}
+
+/// A droplet: the spherical cap `H` of contact angle `contact_deg` on a circle of
+/// radius `R = 1 mm`, carried onto `footprint`: `h(x, y) = H(R·q)` with q the
+/// footprint's normalised radius. On a circle of radius R it is the spherical cap; on
+/// an ellipse the cap stretched along its axes. The slope jumps to 0 at the contact
+/// line, where the contact angle is `contact_deg` on a circle of radius R and varies
+/// along other footprints ([`cap_contact_deg`]). n×n samples over ±1.2 mm, slopes
+/// from the analytic height (`dH/dρ = ρ/z` times |∇(Rq)|); reference outside the
+/// footprint.
+pub fn cap(n: usize, contact_deg: f64, footprint: &Footprint) -> Case {
+    let half = 1200.0;
+    let spacing = 2.0 * half / (n as f64 - 1.0);
+    let rs = CAP_R_UM / contact_deg.to_radians().sin();
+    let base = (rs * rs - CAP_R_UM * CAP_R_UM).sqrt();
+    let (mut slope, mut cells, mut exact) = (Vec::new(), Vec::new(), Vec::new());
+    let mut reach: f64 = 0.0;
+    for j in 0..n {
+        for i in 0..n {
+            let (x, y) = (-half + i as f64 * spacing, -half + j as f64 * spacing);
+            let rho = CAP_R_UM * footprint.q(x, y);
+            if rho < CAP_R_UM {
+                let z = (rs * rs - rho * rho).sqrt();
+                slope.push(rho / z * CAP_R_UM * footprint.grad_q(x, y));
+                cells.push(Cell::Unknown);
+                exact.push(z - base);
+                let (cx, cy) = (x - footprint.centre_um[0], y - footprint.centre_um[1]);
+                reach = reach.max(cx.hypot(cy));
+            } else {
+                slope.push(0.0);
+                cells.push(Cell::Reference);
+                exact.push(0.0);
+            }
+        }
+    }
+    Case {
+        n,
+        spacing_um: spacing,
+        slope,
+        cells,
+        exact_um: exact,
+        peak_um: rs - base,
+        reach_um: reach + spacing,
+    }
+}
+
+/// The radius of the circle a [`cap`] is carried from, µm.
+const CAP_R_UM: f64 = 1000.0;
+
+/// The contact angle of a [`cap`] along its contact line (degrees): its mean by arc
+/// length, least and largest value; `tan β = tan β₀ · R·|∇q|` on the line.
+pub fn cap_contact_deg(contact_deg: f64, footprint: &Footprint) -> (f64, f64, f64) {
+    let t0 = contact_deg.to_radians().tan();
+    let n = 20_000;
+    let (mut num, mut den, mut lo, mut hi) = (0.0, 0.0, f64::INFINITY, 0.0f64);
+    for i in 0..n {
+        let psi = std::f64::consts::TAU * (i as f64 + 0.5) / n as f64;
+        let (x, y) = footprint.line_point(psi);
+        let (x1, y1) = footprint.line_point(psi + 1e-6);
+        let len = (x1 - x).hypot(y1 - y);
+        let beta = (t0 * CAP_R_UM * footprint.grad_q(x, y)).atan().to_degrees();
+        num += beta * len;
+        den += len;
+        lo = lo.min(beta);
+        hi = hi.max(beta);
+    }
+    (num / den, lo, hi)
+}
+
 impl Case {
     /// The eikonal problem of this case.
     pub fn problem(&self) -> Problem<'_> {
