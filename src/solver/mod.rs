@@ -23,6 +23,7 @@ pub(crate) const PAR_MIN_CELLS: usize = 1 << 20;
 
 pub mod auto;
 pub mod cases;
+pub mod contact;
 pub mod correct;
 pub mod dnn;
 pub mod fields;

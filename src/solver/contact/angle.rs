@@ -1,0 +1,107 @@
+//! The contact angle along a located contact line: α = atan(tan α) of the cells within
+//! [`ANGLE_BAND_CELLS`] of the curve, fitted by least squares as
+//! `α(φ, d) = A(φ) + B(φ)·d` (A and B Fourier series in the curve's polar angle φ,
+//! `d` the distance inside the curve in cells) and extrapolated to the
+//! line: `A(φ)` is the contact angle there. A cap's α grows about linearly towards its
+//! rim, so the rim cells' own mean (up to a cell inside) reads low by about
+//! one cell × dα/dd; the fit has no such bias. The mean is taken along the line (by
+//! arc length).
+//!
+//! Units: degrees; distances in cells.
+
+use super::curve::PolarCurve;
+use crate::solver::Problem;
+use nalgebra::{DMatrix, DVector};
+
+/// Cells at most this far inside the curve enter the fit.
+pub const ANGLE_BAND_CELLS: f64 = 4.0;
+
+/// Highest Fourier order of A(φ).
+const MAX_ORDER_A: usize = 6;
+
+/// Highest Fourier order of B(φ).
+const MAX_ORDER_B: usize = 2;
+
+/// The contact angle along a line.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ContactAngle {
+    /// Mean along the line (by arc length), degrees.
+    pub mean_deg: f64,
+    /// Smallest along the line, degrees.
+    pub min_deg: f64,
+    /// Largest along the line, degrees.
+    pub max_deg: f64,
+    /// Cells fitted.
+    pub cells: usize,
+}
+
+/// `[1, cos φ, sin φ, …]` up to `order`, appended to `row`.
+fn push_basis(row: &mut Vec<f64>, phi: f64, order: usize, scale: f64) {
+    row.push(scale);
+    for k in 1..=order {
+        let (s, c) = (k as f64 * phi).sin_cos();
+        row.push(scale * c);
+        row.push(scale * s);
+    }
+}
+
+/// Fits the contact angle of the component `comp` of `p` along `curve` (module docs);
+/// None with too few cells for the model.
+pub fn fit_contact_angle(p: &Problem, comp: &[usize], curve: &PolarCurve) -> Option<ContactAngle> {
+    let nx = p.nx;
+    let mut samples = Vec::new();
+    for &k in comp {
+        let (x, y) = ((k % nx) as f64, (k / nx) as f64);
+        let phi = curve.frame.polar(x, y).0;
+        // Cheap radial test first: only cells near the curve need the distance.
+        if curve.radial_gap(x, y) * curve.radial_scale(phi) > 2.0 * ANGLE_BAND_CELLS {
+            continue;
+        }
+        let d = curve.signed_distance(x, y);
+        if d > 0.0 && d <= ANGLE_BAND_CELLS {
+            samples.push((phi, d, p.slope[k].atan().to_degrees()));
+        }
+    }
+    let ka = MAX_ORDER_A.min(samples.len() / 40);
+    let kb = MAX_ORDER_B.min(ka);
+    let m = 2 * ka + 1 + 2 * kb + 1;
+    if samples.len() < 4 * m {
+        return None;
+    }
+    let mut ata = DMatrix::<f64>::zeros(m, m);
+    let mut atb = DVector::<f64>::zeros(m);
+    let mut row = Vec::with_capacity(m);
+    for &(phi, d, a) in &samples {
+        row.clear();
+        push_basis(&mut row, phi, ka, 1.0);
+        push_basis(&mut row, phi, kb, d);
+        for i in 0..m {
+            atb[i] += row[i] * a;
+            for j in 0..m {
+                ata[(i, j)] += row[i] * row[j];
+            }
+        }
+    }
+    let c = ata.cholesky()?.solve(&atb);
+    let at = |phi: f64| {
+        let mut row = Vec::with_capacity(2 * ka + 1);
+        push_basis(&mut row, phi, ka, 1.0);
+        row.iter().zip(c.iter()).map(|(a, b)| a * b).sum::<f64>()
+    };
+    let w = curve.arc_weights(720);
+    let (mut num, mut den) = (0.0, 0.0);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &(phi, len) in &w {
+        let a = at(phi);
+        num += a * len;
+        den += len;
+        lo = lo.min(a);
+        hi = hi.max(a);
+    }
+    Some(ContactAngle {
+        mean_deg: num / den,
+        min_deg: lo,
+        max_deg: hi,
+        cells: samples.len(),
+    })
+}
