@@ -63,6 +63,7 @@ fn main() {
         dents: vec![],
         references: vec![],
         inclination_only: false,
+        contact_line: true,
         flat_theta_deg: 0.0,
         max_memory_mib: 8192,
         mesh: true,

@@ -145,6 +145,7 @@ fn masked_pixels_stay_nan_and_never_spread() {
                     polarity: &pol,
                     margin_px: 2,
                     pins: &[],
+                    contact_line: true,
                 },
             )
             .unwrap();

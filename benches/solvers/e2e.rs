@@ -52,6 +52,7 @@ pub fn run() {
                 polarity: &pol,
                 margin_px: 2,
                 pins: &[],
+                contact_line: true,
             },
         )
         .unwrap()

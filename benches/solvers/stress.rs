@@ -174,6 +174,7 @@ fn masked(c: &Case, frac: f64, solver: &str) -> (f64, usize) {
             polarity: &pol,
             margin_px: 2,
             pins: &[],
+            contact_line: true,
         },
     )
     .unwrap();

@@ -114,6 +114,11 @@ struct Args {
     /// Only the inclination map: skip the height solve.
     #[arg(long)]
     inclination_only: bool,
+    /// Do not locate contact lines: solve features whose slope jumps at the rim (a
+    /// droplet, a weld toe) from their rim pixels like any other, and report the mean
+    /// edge α as their contact angle.
+    #[arg(long)]
+    no_contact_line: bool,
     /// Angle fields: θ at or below which a pixel is flat background, degrees.
     #[arg(long, default_value_t = 1e-6)]
     flat_theta_deg: f64,
@@ -272,6 +277,7 @@ fn run(a: &Args, cancel: &AtomicBool) -> Result<Outcome, Failure> {
             .map(|s| parse_reference(s))
             .collect::<Result<Vec<_>, _>>()?,
         inclination_only: a.inclination_only,
+        contact_line: !a.no_contact_line,
         flat_theta_deg: a.flat_theta_deg,
         max_memory_mib: a.max_memory_mib,
         mesh: !a.no_mesh,
@@ -413,7 +419,9 @@ fn print_report(r: &oneshot_brdf::reconstruct::job::ReconstructReport) {
         t.write_s
     );
     if !r.features.is_empty() {
-        println!("  #  peak µm    volume mm³   footprint mm²  max α°   edge α°  polarity  flags");
+        println!(
+            "  #  peak µm    volume mm³   footprint mm²  max α°   contact α°  polarity  flags"
+        );
         for f in &r.features {
             let mut flags = Vec::new();
             if f.peak_is_lower_bound {
@@ -422,15 +430,18 @@ fn print_report(r: &oneshot_brdf::reconstruct::job::ReconstructReport) {
             if f.touches_frame {
                 flags.push("touches frame");
             }
+            if f.contact_line.is_some() {
+                flags.push("contact line fitted");
+            }
             println!(
-                "  {:<2} {}{:>8.3} {:>12.6} {:>14.4} {:>7.3} {:>9.3}  {:<8?}  {}",
+                "  {:<2} {}{:>8.3} {:>12.6} {:>14.4} {:>7.3} {:>11.3}  {:<8?}  {}",
                 f.label,
                 if f.peak_is_lower_bound { "≥" } else { " " },
                 f.peak_height_um,
                 f.volume_um3 * 1e-9,
                 f.footprint_mm2,
                 f.max_inclination_deg,
-                f.edge_contact_angle_deg,
+                f.contact_angle_deg,
                 f.polarity,
                 flags.join(", ")
             );

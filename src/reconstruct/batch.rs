@@ -111,7 +111,7 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, BatchError> {
 }
 
 /// The columns of `summary.csv`.
-pub const CSV_HEADER: [&str; 17] = [
+pub const CSV_HEADER: [&str; 18] = [
     "image",
     "status",
     "feature",
@@ -121,7 +121,8 @@ pub const CSV_HEADER: [&str; 17] = [
     "volume_um3",
     "footprint_mm2",
     "max_inclination_deg",
-    "edge_contact_angle_deg",
+    "contact_angle_deg",
+    "contact_angle_method",
     "polarity",
     "invalid_px",
     "over_range_px",
@@ -147,10 +148,10 @@ fn rows(r: &ImageResult) -> Vec<Vec<String>> {
     base[0] = name;
     base[1] = r.status.clone();
     let Some(s) = &r.summary else {
-        base[16] = r.error.clone().unwrap_or_default();
+        base[17] = r.error.clone().unwrap_or_default();
         return vec![base];
     };
-    base[16] = s
+    base[17] = s
         .get("warnings")
         .and_then(Value::as_array)
         .map(|w| {
@@ -174,13 +175,13 @@ fn rows(r: &ImageResult) -> Vec<Vec<String>> {
         .map(|f| {
             let mut row = base.clone();
             row[2] = f.get("label").map_or(String::new(), |l| l.to_string());
-            // Columns 3..13 are named as the feature's keys in summary.json.
-            for (i, k) in CSV_HEADER.iter().enumerate().take(13).skip(3) {
+            // Columns 3..14 are named as the feature's keys in summary.json.
+            for (i, k) in CSV_HEADER.iter().enumerate().take(14).skip(3) {
                 row[i] = num(f, k);
             }
             let iso = f.get("iso").cloned().unwrap_or(Value::Null);
             for (i, k) in ["Sa", "Sq", "Sz"].iter().enumerate() {
-                row[13 + i] = num(&iso, k);
+                row[14 + i] = num(&iso, k);
             }
             row
         })

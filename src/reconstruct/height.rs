@@ -14,6 +14,9 @@
 
 use crate::grid::Grid;
 use crate::reconstruct::ambiguity;
+use crate::reconstruct::contact::{
+    ContactAngleMethod, ContactLineSummary, contact_result, rim_mean_deg,
+};
 pub use crate::reconstruct::pins::Pin;
 use crate::reconstruct::pins::{PatchGeom, PinTarget, apply_pins};
 use crate::reconstruct::regions::{
@@ -50,8 +53,14 @@ pub struct FeatureSummary {
     pub footprint_mm2: f64,
     /// Largest inclination α, degrees.
     pub max_inclination_deg: f64,
-    /// Mean inclination along the feature's edge (its contact angle), degrees.
-    pub edge_contact_angle_deg: f64,
+    /// Contact angle, degrees: α extrapolated to the fitted contact line and averaged
+    /// along it, or the mean α along the feature's edge (`contact_angle_method`).
+    pub contact_angle_deg: f64,
+    /// How `contact_angle_deg` was measured: `contact-line-fit` or `rim-mean`.
+    pub contact_angle_method: ContactAngleMethod,
+    /// The fitted contact line, where the slope jumps at the rim (a droplet, a weld
+    /// toe) and the line is one closed curve in view; the heights were solved from it.
+    pub contact_line: Option<ContactLineSummary>,
     /// Invalid pixels filled before solving.
     pub filled_px: usize,
     /// The feature reaches the frame border: its heights are relative to the reference
@@ -126,6 +135,9 @@ pub struct HeightParams<'a> {
     pub margin_px: usize,
     /// Heights the user knows.
     pub pins: &'a [Pin],
+    /// Locate contact lines and solve such features from them
+    /// ([`crate::solver::contact`]).
+    pub contact_line: bool,
 }
 
 /// Splits the frame into the level background and the features, visiting only the
@@ -479,8 +491,16 @@ fn solve_feature(
         cells: &cells,
     };
     let fm2 = FastMarching::new(2, Stencil::Four);
+    // One component per patch: this feature's.
+    let lines = if p.contact_line {
+        crate::solver::contact::contact_lines(&prob)
+    } else {
+        Vec::new()
+    };
     let solve = |q: &Problem| -> Result<crate::solver::Solution, SolverError> {
-        if fixed.is_empty() {
+        if !lines.is_empty() {
+            crate::solver::contact::solve_from_lines(q, &lines, &fixed)
+        } else if fixed.is_empty() {
             p.solver.solve(q)
         } else {
             fm2.solve_with_heights(q, &fixed)
@@ -496,7 +516,6 @@ fn solve_feature(
         .collect();
     let area_um2 = theta.pixel_um() * theta.pixel_um();
     let (mut peak, mut peak_px, mut vol, mut max_alpha) = (0.0f64, [x0, y0], 0.0, 0.0f64);
-    let (mut edge_sum, mut edge_n) = (0.0, 0usize);
     let mut out = Vec::with_capacity(pix.len());
     for &k in pix {
         let (x, y) = (k % nx, k / nx);
@@ -517,24 +536,11 @@ fn solve_feature(
         }
         if valid[c] {
             // α = θ/2 (Eq. 6), read off θ rather than recovered from tan α by atan.
-            let a = theta.data()[k] / 2.0;
-            max_alpha = max_alpha.max(a);
-            let touches_bg = [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)]
-                .iter()
-                .any(|(dx, dy)| {
-                    let (xx, yy) = (x as i64 + dx, y as i64 + dy);
-                    xx >= 0
-                        && yy >= 0
-                        && xx < nx as i64
-                        && yy < ny as i64
-                        && bg[yy as usize * nx + xx as usize]
-                });
-            if touches_bg {
-                edge_sum += a;
-                edge_n += 1;
-            }
+            max_alpha = max_alpha.max(theta.data()[k] / 2.0);
         }
     }
+    let rim_mean = rim_mean_deg(theta, bg, pix);
+    let contact = contact_result(lines.first(), rim_mean, [cx0, cy0], theta.pixel_um());
     let summary = FeatureSummary {
         label: id,
         bbox_px: [x0, y0, x1, y1],
@@ -546,11 +552,9 @@ fn solve_feature(
         volume_um3: vol,
         footprint_mm2: pix.len() as f64 * area_um2 * 1e-6,
         max_inclination_deg: max_alpha,
-        edge_contact_angle_deg: if edge_n > 0 {
-            edge_sum / edge_n as f64
-        } else {
-            0.0
-        },
+        contact_angle_deg: contact.angle_deg,
+        contact_angle_method: contact.method,
+        contact_line: contact.line,
         filled_px,
         touches_frame: x0 == 0 || y0 == 0 || x1 + 1 == nx || y1 + 1 == ny,
         invalid_px: filled_px,
@@ -639,6 +643,7 @@ mod tests {
                 polarity: &|_, _| Polarity::Bump,
                 margin_px: 2,
                 pins: &[],
+                contact_line: true,
             },
         )
     }

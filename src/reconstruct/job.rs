@@ -84,6 +84,9 @@ pub struct ReconstructJob {
     pub references: Vec<Pin>,
     /// Only the inclination map.
     pub inclination_only: bool,
+    /// Locate contact lines and solve such features from them
+    /// ([`crate::solver::contact`]).
+    pub contact_line: bool,
     /// θ at or below which an angle-field pixel is flat, degrees (images: the dead zone).
     pub flat_theta_deg: f64,
     /// Refuse inputs needing more memory than this, MiB.
@@ -547,6 +550,7 @@ impl ReconstructJob {
                 polarity: &polarity,
                 margin_px: 2,
                 pins: &self.references,
+                contact_line: self.contact_line,
             },
         )
         .map_err(|e| match e {

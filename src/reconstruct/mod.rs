@@ -7,6 +7,7 @@
 //! * [`ambiguity`] – where one image cannot decide the surface, and how much depends
 //!   on it.
 //! * [`height`] – θ → height, per feature, on the flat reference.
+//! * [`contact`] – a feature's contact angle and fitted contact line.
 //! * [`pins`] – heights the user knows, applied to a feature.
 //! * [`job`] – the whole pipeline in memory ([`job::Reconstruction`]), with per-stage
 //!   timings and the warnings a result needs.
@@ -16,6 +17,7 @@
 
 pub mod ambiguity;
 pub mod batch;
+pub mod contact;
 pub mod height;
 pub mod huemap;
 pub mod input;
