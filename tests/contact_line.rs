@@ -241,3 +241,99 @@ fn the_issue_cap_at_256_pixels() {
         }
     }
 }
+
+/// Rims that mix the two sides: θ from central differences of the sampled heights
+/// (`simulate`'s own height-map layer, as `np.gradient` would give) and θ averaged over
+/// each pixel's area (4×4 samples, a renderer that integrates over the pixel). The rim
+/// pixels read far less than the contact angle (their mean α is 0.6°–1.6° for 2.5°);
+/// the line is still fitted and the angle extrapolated from the pixels further in
+/// (within 0.05°), and the heights are no worse than without the contact line.
+#[test]
+fn mixed_rims_still_give_the_contact_angle() {
+    let dir = tempfile::tempdir().unwrap();
+    let (n, px) = (256usize, 9.375);
+    // The analytic cap (2.5°, 1 mm) as a height layer, and its exact θ.
+    let sim = dir.path().join("sim");
+    let scene = dir.path().join("cap.json");
+    std::fs::write(
+        &scene,
+        r#"{"width_px": 256, "height_px": 256, "pixel_um": 9.375, "seed": 1, "features": [
+            {"type": "cap", "contact_angle_deg": 2.5, "base_radius_um": 1000.0}]}"#,
+    )
+    .unwrap();
+    simulate(scene.to_str().unwrap(), &sim, &["--noiseless"]);
+    let truth = sim.join("height_um.tiff");
+    let layered = dir.path().join("layer.json");
+    std::fs::write(
+        &layered,
+        format!(
+            r#"{{"width_px": 256, "height_px": 256, "pixel_um": 9.375, "seed": 1, "features": [
+            {{"type": "tiff", "path": "{}"}}]}}"#,
+            truth.display()
+        ),
+    )
+    .unwrap();
+    let sim_cd = dir.path().join("sim-cd");
+    simulate(layered.to_str().unwrap(), &sim_cd, &["--noiseless"]);
+    // Area-averaged θ: the mean slope over 4×4 points of each pixel.
+    let (r, beta) = (1000.0f64, 2.5f64.to_radians());
+    let rs = r / beta.sin();
+    let slope = |x: f64, y: f64| {
+        let rho = x.hypot(y);
+        if rho < r {
+            rho / (rs * rs - rho * rho).sqrt()
+        } else {
+            0.0
+        }
+    };
+    let c = (n as f64 - 1.0) / 2.0;
+    let mut text = String::new();
+    for j in 0..n {
+        let row: Vec<String> = (0..n)
+            .map(|i| {
+                let mut s = 0.0;
+                for (a, b) in (0..16).map(|k| (k % 4, k / 4)) {
+                    let x = (i as f64 - c + (a as f64 - 1.5) / 4.0) * px;
+                    let y = (j as f64 - c + (b as f64 - 1.5) / 4.0) * px;
+                    s += slope(x, y) / 16.0;
+                }
+                format!("{:.12}", 2.0 * s.atan().to_degrees())
+            })
+            .collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    let averaged = dir.path().join("averaged.csv");
+    std::fs::write(&averaged, text).unwrap();
+    let truth_h = read_f32_tiff(&truth).unwrap();
+    for (what, field) in [
+        ("central differences", sim_cd.join("theta_deg.tiff")),
+        ("area-averaged", averaged),
+    ] {
+        let mut errs = Vec::new();
+        let mut feats = Vec::new();
+        for (name, extra) in [("old", Some("--no-contact-line")), ("new", None)] {
+            let out = dir.path().join(format!("{what}-{name}"));
+            let mut args = vec!["--angle-field", field.to_str().unwrap(), "--pixel-size"];
+            args.extend(["9.375um", "-o", out.to_str().unwrap()]);
+            args.extend(extra);
+            ok(&reconstruct(&args));
+            let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+            errs.push(box_error(h.data(), truth_h.data(), n, [0, 0, n - 1, n - 1]));
+            feats.push(summary(&out)["features"][0].clone());
+        }
+        let (old, new) = (&feats[0], &feats[1]);
+        let angle = new["contact_angle_deg"].as_f64().unwrap();
+        eprintln!(
+            "{what}: max error {:.3} % (was {:.3} %), contact angle {angle:.4}° (rim mean {:.4}°), rim {}",
+            errs[1] * 100.0,
+            errs[0] * 100.0,
+            old["contact_angle_deg"].as_f64().unwrap(),
+            new["contact_line"]["rim"]
+        );
+        assert_eq!(new["contact_angle_method"], "contact-line-fit", "{what}");
+        assert!((angle - 2.5).abs() <= 0.05, "{what}: {angle}°");
+        assert!(old["contact_angle_deg"].as_f64().unwrap() < 2.0, "{what}");
+        assert!(errs[1] <= errs[0] * 1.001, "{what}: {errs:?}");
+    }
+}

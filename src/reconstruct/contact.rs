@@ -3,7 +3,10 @@
 //! Where the feature's slope jumps at its rim (a droplet, a weld toe), the height stage
 //! locates the contact line to a fraction of a pixel and solves from it
 //! ([`crate::solver::contact`]); the contact angle is then α extrapolated to that line
-//! and averaged along it ([`ContactAngleMethod::ContactLineFit`]). Elsewhere (a slope
+//! and averaged along it ([`ContactAngleMethod::ContactLineFit`]). Where the rim pixels
+//! mix the two sides (a θ field from central differences of sampled heights, an
+//! area-averaged one), the line is still fitted and the angle extrapolated from the
+//! pixels further in, but the heights are solved from the pixels as they are. Elsewhere (a slope
 //! that falls to zero at the edge, a feature cut by the frame or touching another, a
 //! rim that is not one closed curve star-shaped about the footprint's centroid) it is
 //! the mean α of the feature's pixels next to the background
@@ -14,7 +17,7 @@
 
 use crate::grid::Grid;
 use crate::reconstruct::regions::neighbours4;
-use crate::solver::contact::ContactLine;
+use crate::solver::contact::{ContactLine, Rim};
 
 /// How a feature's contact angle was measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -35,6 +38,11 @@ pub struct ContactLineSummary {
     pub area_mm2: f64,
     /// Length of the line, mm.
     pub length_mm: f64,
+    /// `sharp`: the rim pixels hold the slope up to the line, and the heights were
+    /// solved from it; `mixed`: they read less (mixed or blurred pixels), so the angle
+    /// is extrapolated from the pixels further in and the heights were solved from the
+    /// pixels as they are.
+    pub rim: Rim,
     /// Fourier order of the line's radius.
     pub order: usize,
     /// RMS distance of the rim midpoints from the line, pixels.
@@ -78,6 +86,7 @@ pub fn contact_result(
             centre_px: [origin[0] as f64 + f.cx, origin[1] as f64 + f.cy],
             area_mm2: l.curve.area() * pixel_um * pixel_um * 1e-6,
             length_mm: l.curve.length() * pixel_um * 1e-3,
+            rim: l.rim,
             order: l.curve.order(),
             rim_rms_px: l.rms_cells,
             contact_angle_range_deg: [l.angle.min_deg, l.angle.max_deg],

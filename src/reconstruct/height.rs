@@ -59,7 +59,8 @@ pub struct FeatureSummary {
     /// How `contact_angle_deg` was measured: `contact-line-fit` or `rim-mean`.
     pub contact_angle_method: ContactAngleMethod,
     /// The fitted contact line, where the slope jumps at the rim (a droplet, a weld
-    /// toe) and the line is one closed curve in view; the heights were solved from it.
+    /// toe) and the line is one closed curve in view; on a sharp rim the heights were
+    /// solved from it.
     pub contact_line: Option<ContactLineSummary>,
     /// Invalid pixels filled before solving.
     pub filled_px: usize,
@@ -498,7 +499,7 @@ fn solve_feature(
         Vec::new()
     };
     let solve = |q: &Problem| -> Result<crate::solver::Solution, SolverError> {
-        if !lines.is_empty() {
+        if lines.iter().any(|l| !l.fixed.is_empty()) {
             crate::solver::contact::solve_from_lines(q, &lines, &fixed)
         } else if fixed.is_empty() {
             p.solver.solve(q)

@@ -1,5 +1,6 @@
-//! The contact angle along a located contact line: α = atan(tan α) of the cells within
-//! [`ANGLE_BAND_CELLS`] of the curve, fitted by least squares as
+//! The contact angle along a located contact line: α = atan(tan α) of the cells in a
+//! band [`ANGLE_BAND_CELLS`] wide inside the curve (from the curve on a sharp rim, from
+//! [`super::MIXED_FROM_CELLS`] inside on a mixed one), fitted by least squares as
 //! `α(φ, d) = A(φ) + B(φ)·d` (A and B Fourier series in the curve's polar angle φ,
 //! `d` the distance inside the curve in cells) and extrapolated to the
 //! line: `A(φ)` is the contact angle there. A cap's α grows about linearly towards its
@@ -45,20 +46,26 @@ fn push_basis(row: &mut Vec<f64>, phi: f64, order: usize, scale: f64) {
     }
 }
 
-/// Fits the contact angle of the component `comp` of `p` along `curve` (module docs);
+/// Fits the contact angle of the component `comp` of `p` along `curve` (module docs)
+/// over its cells between `from` and `from + ANGLE_BAND_CELLS` cells inside the curve;
 /// None with too few cells for the model.
-pub fn fit_contact_angle(p: &Problem, comp: &[usize], curve: &PolarCurve) -> Option<ContactAngle> {
+pub fn fit_contact_angle(
+    p: &Problem,
+    comp: &[usize],
+    curve: &PolarCurve,
+    from: f64,
+) -> Option<ContactAngle> {
     let nx = p.nx;
     let mut samples = Vec::new();
     for &k in comp {
         let (x, y) = ((k % nx) as f64, (k / nx) as f64);
         let phi = curve.frame.polar(x, y).0;
         // Cheap radial test first: only cells near the curve need the distance.
-        if curve.radial_gap(x, y) * curve.radial_scale(phi) > 2.0 * ANGLE_BAND_CELLS {
+        if curve.radial_gap(x, y) * curve.radial_scale(phi) > 2.0 * (from + ANGLE_BAND_CELLS) {
             continue;
         }
         let d = curve.signed_distance(x, y);
-        if d > 0.0 && d <= ANGLE_BAND_CELLS {
+        if d > from && d <= from + ANGLE_BAND_CELLS {
             samples.push((phi, d, p.slope[k].atan().to_degrees()));
         }
     }

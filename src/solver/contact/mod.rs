@@ -12,10 +12,15 @@
 //!    (else the footprint is not star-shaped about its centroid, or not one closed
 //!    line, and the component is left to the plain march);
 //! 3. the contact-line test: the slope extrapolated to the curve stays well above zero
-//!    on most of the rim ([`JUMP_SHARE`], [`JUMP_CELLS`]); a slope that falls to zero
-//!    at the edge is left to the solvers (and the defect correction's sub-cell edge,
+//!    on most of the rim ([`JUMP_SHARE`], [`JUMP_CELLS`]): a [`Rim::Sharp`] line. A rim
+//!    whose cells read less than the slope the interior extrapolates to the line (a θ
+//!    field from central differences of sampled heights, an area-averaged or blurred
+//!    one) is [`Rim::Mixed`]: only its contact angle is taken, from the cells further
+//!    in ([`MIXED_FROM_CELLS`]). A slope that falls to zero at the edge is left to the
+//!    solvers (and the defect correction's sub-cell edge,
 //!    [`super::correct::rim_values`]);
-//! 4. the band: every unknown cell within [`BAND`] 4-steps of the reference gets the
+//! 4. the band (sharp rims): every unknown cell within [`BAND`] 4-steps of the
+//!    reference gets the
 //!    height of the slope integrated along the normal from the curve,
 //!    `h = s·(f·d − g·d²/2)` with `d` the cell's distance to the curve (cells), `f` its
 //!    tan α and `g` the slope's derivative along the inward normal (a least-squares
@@ -64,6 +69,28 @@ pub const JUMP_CELLS: f64 = 2.0;
 /// Share of the rim cells that must pass for the component to have a contact line.
 pub const JUMP_MAJORITY: f64 = 0.75;
 
+/// Rim cells nearer the line than this (cells) are left out of a mixed rim's contact
+/// angle fit: a θ field made by central differences of sampled heights, an
+/// area-averaged one or a blurred image mixes the two sides over a cell or two.
+pub const MIXED_FROM_CELLS: f64 = 2.5;
+
+/// A rim is mixed when its cells' mean slope is below this share of the slope the
+/// interior extrapolates to the line.
+pub const MIXED_RIM_SHARE: f64 = 0.8;
+
+/// How the rim cells read the slope at the line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rim {
+    /// Each rim cell holds the surface's own slope up to the line (an exact, point
+    /// sampled θ): the band's heights are given and the rest is solved from them.
+    Sharp,
+    /// The rim cells' slopes fall short of the line's (a mixed or blurred rim): the
+    /// contact angle is extrapolated from [`MIXED_FROM_CELLS`] inside, and the heights
+    /// are left to the solver on the cells as they are.
+    Mixed,
+}
+
 /// A located contact line and what it gives.
 #[derive(Debug, Clone)]
 pub struct ContactLine {
@@ -75,7 +102,9 @@ pub struct ContactLine {
     pub rim_points: usize,
     /// RMS distance of the rim midpoints from the curve, cells.
     pub rms_cells: f64,
-    /// Given heights of the band, `(cell index, height µm)`.
+    /// How the rim reads the line's slope.
+    pub rim: Rim,
+    /// Given heights of the band, `(cell index, height µm)`; none on a mixed rim.
     pub fixed: Vec<(usize, f64)>,
     /// The contact angle along the line.
     pub angle: angle::ContactAngle,
@@ -314,29 +343,45 @@ pub fn locate(p: &Problem, comp: &[usize]) -> Option<ContactLine> {
         return None;
     }
     let f_max = comp.iter().map(|&k| p.slope[k]).fold(0.0, f64::max);
-    if !(f_max > 0.0 && jumps(p, &inside, &rim_cells, &curve, f_max)) {
+    if f_max <= 0.0 {
         return None;
     }
-    let fixed = band(p, &rim_cells, &inside)
-        .into_iter()
-        .map(|k| {
-            let (x, y) = ((k % nx) as f64, (k / nx) as f64);
-            let d = curve.signed_distance(x, y).max(0.0);
-            let (gx, gy) = slope_gradient(p, &inside, k);
-            let (ox, oy) = outward_normal(&curve, x, y);
-            let g_in = -(gx * ox + gy * oy);
-            (k, s * (p.slope[k] * d - g_in * d * d / 2.0).max(0.0))
-        })
-        .collect();
-    let angle = angle::fit_contact_angle(p, comp, &curve)?;
+    let (rim, angle, fixed) = if jumps(p, &inside, &rim_cells, &curve, f_max) {
+        let angle = angle::fit_contact_angle(p, comp, &curve, 0.0)?;
+        let fixed = band(p, &rim_cells, &inside)
+            .into_iter()
+            .map(|k| (k, s * band_height(p, &inside, &curve, k)))
+            .collect();
+        (Rim::Sharp, angle, fixed)
+    } else {
+        let angle = angle::fit_contact_angle(p, comp, &curve, MIXED_FROM_CELLS)?;
+        let at_line = angle.mean_deg.to_radians().tan();
+        let rim_mean = rim_cells.iter().map(|&k| p.slope[k]).sum::<f64>() / rim_cells.len() as f64;
+        if !(at_line >= JUMP_SHARE * f_max && rim_mean <= MIXED_RIM_SHARE * at_line) {
+            return None;
+        }
+        (Rim::Mixed, angle, Vec::new())
+    };
     Some(ContactLine {
         curve,
         cells: comp.to_vec(),
         rim_points: points.len(),
         rms_cells,
+        rim,
         fixed,
         angle,
     })
+}
+
+/// A band cell's height in cells × tan α: the slope integrated along the inward normal
+/// from the curve, `f·d − g·d²/2` (module docs, step 4).
+fn band_height(p: &Problem, inside: &[bool], curve: &PolarCurve, k: usize) -> f64 {
+    let (x, y) = ((k % p.nx) as f64, (k / p.nx) as f64);
+    let d = curve.signed_distance(x, y).max(0.0);
+    let (gx, gy) = slope_gradient(p, inside, k);
+    let (ox, oy) = outward_normal(curve, x, y);
+    let g_in = -(gx * ox + gy * oy);
+    (p.slope[k] * d - g_in * d * d / 2.0).max(0.0)
 }
 
 /// The contact lines of every component of `p` that has one.
@@ -344,10 +389,11 @@ pub fn contact_lines(p: &Problem) -> Vec<ContactLine> {
     components(p).iter().filter_map(|c| locate(p, c)).collect()
 }
 
-/// Solves `p` from the bands of `lines` and the heights in `extra` (which win where
-/// both give one) as given heights, by [`Auto::solve_with_heights`] (the defect
-/// correction where the rest is smooth, second-order fast marching elsewhere); the
-/// report's solver name ends in `+contact-line`.
+/// Solves `p` from the bands of `lines` (sharp rims; mixed ones give none) and the
+/// heights in `extra` (which win where both give one) as given heights, by
+/// [`Auto::solve_with_heights`] (the defect correction where the rest is smooth,
+/// second-order fast marching elsewhere); the report's solver name ends in
+/// `+contact-line`.
 pub fn solve_from_lines(
     p: &Problem,
     lines: &[ContactLine],

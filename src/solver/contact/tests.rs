@@ -84,6 +84,35 @@ fn a_slope_falling_to_zero_has_no_line_and_a_cone_foot_has_one() {
     assert!(after < 0.5 * before, "{after} vs {before}");
 }
 
+/// Rim cells that read a share of the slope (mixed pixels) make a mixed rim: the angle
+/// is taken from further in, and no heights are given.
+#[test]
+fn a_rim_that_reads_low_is_mixed() {
+    let mut c = cap(256, 2.5, &Footprint::circle([0.0, 0.0], 1000.0));
+    let n = c.n;
+    let rim: Vec<usize> = (0..n * n)
+        .filter(|&k| {
+            c.cells[k] == Cell::Unknown
+                && nbrs4(k, n, n)
+                    .into_iter()
+                    .flatten()
+                    .any(|q| c.cells[q] == Cell::Reference)
+        })
+        .collect();
+    for (i, k) in rim.iter().enumerate() {
+        c.slope[*k] *= [0.2, 0.5, 0.8][i % 3];
+    }
+    let lines = contact_lines(&c.problem());
+    assert_eq!(lines.len(), 1);
+    assert_eq!(lines[0].rim, Rim::Mixed);
+    assert!(lines[0].fixed.is_empty());
+    assert!(
+        (lines[0].angle.mean_deg - 2.5).abs() < 0.02,
+        "{:?}",
+        lines[0].angle
+    );
+}
+
 /// Cells `(x, y) -> Some(slope)` inside, reference elsewhere, on an n×n grid.
 fn grid(n: usize, f: impl Fn(f64, f64) -> Option<f64>) -> (Vec<f64>, Vec<Cell>) {
     (0..n * n)
