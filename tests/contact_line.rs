@@ -337,3 +337,53 @@ fn mixed_rims_still_give_the_contact_angle() {
         assert!(errs[1] <= errs[0] * 1.001, "{what}: {errs:?}");
     }
 }
+
+/// Droplets as camera images (`simulate`'s renderer and camera noise, the shipped
+/// calibration). The hue turns several times over a 2.5° droplet's slope (θ = 5° at
+/// its rim is about 4.6 turns), so at the contact line the flat's hue and the rim's
+/// are unrelated: the unwrapping used to take the rim pixels' branch from the flat
+/// beside them (a 2.5° droplet read 0.59° at its edge and 3.7 % low at its peak; a 1°
+/// one lost its outer five pixels to the flat). Now the branch follows the neighbours
+/// the pixel was reached through, the rim reads right, and the contact line is fitted.
+#[test]
+fn droplets_in_camera_images() {
+    let dir = tempfile::tempdir().unwrap();
+    for (deg, r_um, px) in [
+        (2.5, 1000.0, 9.375),
+        (1.0, 1000.0, 9.375),
+        (2.5, 350.0, 4.7),
+    ] {
+        let scene = dir.path().join(format!("cap-{deg}-{r_um}.json"));
+        std::fs::write(
+            &scene,
+            format!(
+                r#"{{"width_px": 256, "height_px": 256, "pixel_um": {px}, "seed": 4, "features": [
+                {{"type": "cap", "contact_angle_deg": {deg}, "base_radius_um": {r_um}, "center_um": [30.0, -20.0]}}]}}"#
+            ),
+        )
+        .unwrap();
+        let sim = dir.path().join(format!("sim-{deg}-{r_um}"));
+        simulate(scene.to_str().unwrap(), &sim, &[]);
+        let out = dir.path().join(format!("out-{deg}-{r_um}"));
+        ok(&common::reconstruct_image(
+            &sim.join("image.png"),
+            &out,
+            &[],
+        ));
+        let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
+        let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+        let e = box_error(h.data(), truth.data(), 256, [0, 0, 255, 255]);
+        let f = &summary(&out)["features"][0];
+        let angle = f["contact_angle_deg"].as_f64().unwrap();
+        eprintln!(
+            "image, {deg}° r = {r_um} µm: max error {:.3} % of the peak, contact angle {angle:.4}° ({}, rim {})",
+            e * 100.0,
+            f["contact_angle_method"],
+            f["contact_line"]["rim"]
+        );
+        assert_eq!(f["contact_angle_method"], "contact-line-fit");
+        assert!((angle - deg).abs() <= 0.05, "{deg}°: {angle}°");
+        // The dead zone (α under 0.06° reads flat) trims the top: a few tenths of a %.
+        assert!(e <= 0.01, "{deg}°: {:.3} %", e * 100.0);
+    }
+}

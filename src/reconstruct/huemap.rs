@@ -7,7 +7,9 @@
 //! flat tops), and pixels are
 //! added most reliable first (the smallest hue step from an unwrapped neighbour, by a
 //! bucket queue of whole degrees), each taking the
-//! branch `w + 360k` nearest to the mean of its already unwrapped 4-neighbours. The
+//! branch `w + 360k` nearest to the mean of its already unwrapped 4-neighbours, those
+//! across a jump of the hue left out (a contact line: the flat next to a rim slope
+//! several hue turns up, whose hue tells nothing about the rim's branch). The
 //! unwrapped u maps to θ through the calibration's dense table; u within the dead-zone
 //! tolerance maps to θ = 0 (flat), u beyond the calibrated range is masked.
 
@@ -517,6 +519,10 @@ fn grow_groups(u: &mut [f32], wv: &[f32], boxes: &[[usize; 4]], nx: usize, ny: u
     }
 }
 
+/// A pixel's branch follows its unwrapped neighbours whose hue step to it is at most
+/// this much (degrees) above the step it was reached by.
+const JUMP_SLACK_DEG: f64 = 45.0;
+
 /// The growth on one window: a bucket queue keyed by the hue step in whole degrees
 /// (smallest first), O(1) per pixel, last in first out within a bucket; each pixel
 /// takes the branch `w + 360k` nearest to the mean of its unwrapped 4-neighbours. Only
@@ -555,19 +561,32 @@ fn grow(u: &mut [f32], wv: &[f32], in_box: &[bool], boxes: &[[usize; 4]], nx: us
             continue;
         }
         let (mut sum, mut cnt) = (0.0f64, 0);
+        let (mut all, mut n_all) = (0.0f64, 0);
         let mut open = [0usize; 4];
         let mut n_open = 0;
+        let w = wv[k] as f64;
         for q in neighbours4(k, nx, ny) {
             if u[q].is_finite() {
-                sum += u[q] as f64;
-                cnt += 1;
+                // Neighbours across a jump of the hue (a contact line: the flat next to
+                // a slope many hue turns up) would drag the mean off the branch the
+                // small step came from; only those within JUMP_SLACK_DEG of it count.
+                let step = crate::hue::unwrap_delta_deg(wv[q] as f64, w).abs();
+                if step <= lowest as f64 + JUMP_SLACK_DEG {
+                    sum += u[q] as f64;
+                    cnt += 1;
+                }
+                all += u[q] as f64;
+                n_all += 1;
             } else if u[q].is_nan() && wv[q].is_finite() && in_box[q] {
                 open[n_open] = q;
                 n_open += 1;
             }
         }
-        let w = wv[k] as f64;
-        let mean = sum / cnt.max(1) as f64;
+        let mean = if cnt > 0 {
+            sum / cnt as f64
+        } else {
+            all / n_all.max(1) as f64
+        };
         u[k] = (w + 360.0 * ((mean - w) / 360.0).round()) as f32;
         // The neighbours still to unwrap, in `neighbours4` order (as `push` would).
         for &q in &open[..n_open] {
