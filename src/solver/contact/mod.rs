@@ -6,11 +6,12 @@
 //! For each 8-connected component of unknown cells that the reference surrounds
 //! ([`contact_lines`]):
 //! 1. the rim: the midpoints between each unknown cell and its reference 4-neighbours;
-//! 2. a smooth closed curve fitted to them ([`curve::fit_polar`]: r(φ) as a Fourier
-//!    series about the component's centroid, order by BIC, strays dropped); the curve
-//!    must separate the component from the reference to within [`SEPARATION_CELLS`]
-//!    (else the footprint is not star-shaped about its centroid, or not one closed
-//!    line, and the component is left to the plain march);
+//! 2. a smooth closed curve fitted to them ([`curve::fit_curve`]: r(φ) as a Fourier
+//!    series in the footprint's moment frame, order by BIC from 2, then refined to
+//!    separate the rim's inside cells from its outside ones); the curve must separate
+//!    the component from the reference to within [`SEPARATION_CELLS`] (else the
+//!    footprint is not star-shaped about its centroid, or not one closed line, and the
+//!    component is left to the plain march);
 //! 3. the contact-line test: the slope extrapolated to the curve stays well above zero
 //!    on most of the rim ([`JUMP_SHARE`], [`JUMP_CELLS`]): a [`Rim::Sharp`] line. A rim
 //!    whose cells read less than the slope the interior extrapolates to the line (a θ
@@ -20,16 +21,16 @@
 //!    solvers (and the defect correction's sub-cell edge,
 //!    [`super::correct::rim_values`]);
 //! 4. the band (sharp rims): every unknown cell within [`BAND`] 4-steps of the
-//!    reference gets the
-//!    height of the slope integrated along the normal from the curve,
+//!    reference gets the height of the slope integrated along the normal from the curve,
 //!    `h = s·(f·d − g·d²/2)` with `d` the cell's distance to the curve (cells), `f` its
 //!    tan α and `g` the slope's derivative along the inward normal (a least-squares
 //!    plane over the component's cells within two cells); the band is two deep so that
 //!    no other cell's second-order stencil reaches a reference cell (whose h = 0 lies
 //!    beyond the line, not on the surface's extension);
 //! 5. the contact angle ([`angle::fit_contact_angle`]): α fitted against (φ, d) over
-//!    the cells within [`angle::ANGLE_BAND_CELLS`] of the curve and extrapolated to
-//!    d = 0, averaged along the line.
+//!    the cells within [`angle::ANGLE_BAND_CELLS`] of the curve (from
+//!    [`MIXED_FROM_CELLS`] on a mixed rim) and extrapolated to d = 0, averaged along the
+//!    line.
 //!
 //! [`solve_from_lines`] solves the rest from the bands as given heights
 //! ([`Auto::solve_with_heights`]: the defect correction where the rest is smooth).
