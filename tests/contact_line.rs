@@ -387,3 +387,84 @@ fn droplets_in_camera_images() {
         assert!(e <= 0.01, "{deg}°: {:.3} %", e * 100.0);
     }
 }
+
+/// A camera image whose rim pixels mix the two sides' colours (each pixel the mean of
+/// 4×4 rays' colours, noiseless): the mixed hues read anything between the flat and the
+/// rim slope (up to 2.56° here, for 2.5°). The angle fit leaves those pixels out, and
+/// the heights are no worse than from the rim pixels as read.
+#[test]
+fn an_anti_aliased_image_of_a_droplet() {
+    use oneshot_brdf::camera::CameraConfig;
+    use oneshot_brdf::grid::Grid;
+    use oneshot_brdf::imageio::{ImageFormat, write_rgb};
+    use oneshot_brdf::render::Renderer;
+    use oneshot_brdf::system::SystemDefinition;
+    let (n, px) = (256usize, 9.375);
+    let cam = CameraConfig {
+        noise: false,
+        vignetting: 0.0,
+        ..Default::default()
+    };
+    let renderer = Renderer::new(&SystemDefinition::default(), cam.clone());
+    let (r, beta) = (1000.0f64, 2.5f64.to_radians());
+    let rs = r / beta.sin();
+    let base = (rs * rs - r * r).sqrt();
+    let slope = |x: f64, y: f64| {
+        let rho = x.hypot(y);
+        if rho < r {
+            rho / (rs * rs - rho * rho).sqrt()
+        } else {
+            0.0
+        }
+    };
+    let c = (n as f64 - 1.0) / 2.0 + 0.3;
+    let img = Grid::from_fn_par(n, n, px, |i, j| {
+        let mut acc = [0.0f64; 3];
+        for k in 0..16 {
+            let (a, b) = ((k % 4) as f64 - 1.5, (k / 4) as f64 - 1.5);
+            let (x, y) = ((i as f64 - c + a / 4.0) * px, (j as f64 - c + b / 4.0) * px);
+            let col = renderer.transmitted(2.0 * slope(x, y).atan());
+            acc.iter_mut()
+                .zip(col)
+                .for_each(|(s, v)| *s += v as f64 / 16.0);
+        }
+        acc.map(|v| (v * cam.exposure).clamp(0.0, 1.0) as f32)
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("aa.png");
+    write_rgb(&png, &img, ImageFormat::Png16).unwrap();
+    let mut errs = Vec::new();
+    for (name, extra) in [("old", Some("--no-contact-line")), ("new", None)] {
+        let out = dir.path().join(name);
+        let mut args = vec!["--pixel-size", "9.375um"];
+        args.extend(extra);
+        ok(&common::reconstruct_image(&png, &out, &args));
+        let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+        let mut worst: f64 = 0.0;
+        for j in 0..n {
+            for i in 0..n {
+                let rho = ((i as f64 - c) * px).hypot((j as f64 - c) * px);
+                let t = if rho < r {
+                    (rs * rs - rho * rho).sqrt() - base
+                } else {
+                    0.0
+                };
+                worst = worst.max((*h.get(i, j) as f64 - t).abs());
+            }
+        }
+        errs.push(worst / (rs - base));
+        let f = &summary(&out)["features"][0];
+        let angle = f["contact_angle_deg"].as_f64().unwrap();
+        eprintln!(
+            "anti-aliased, {name}: max error {:.3} %, contact angle {angle:.4}° ({}, rim {})",
+            worst / (rs - base) * 100.0,
+            f["contact_angle_method"],
+            f["contact_line"]["rim"]
+        );
+        if name == "new" {
+            assert_eq!(f["contact_angle_method"], "contact-line-fit");
+            assert!((angle - 2.5).abs() <= 0.05, "{angle}°");
+        }
+    }
+    assert!(errs[1] <= errs[0], "{errs:?}");
+}

@@ -1,12 +1,12 @@
 //! The contact angle along a located contact line: α = atan(tan α) of the cells in a
 //! band [`ANGLE_BAND_CELLS`] wide inside the curve (from the curve on a sharp rim, from
 //! [`super::MIXED_FROM_CELLS`] inside on a mixed one), fitted by least squares as
-//! `α(φ, d) = A(φ) + B(φ)·d` (A and B Fourier series in the curve's polar angle φ,
-//! `d` the distance inside the curve in cells) and extrapolated to the
-//! line: `A(φ)` is the contact angle there. A cap's α grows about linearly towards its
-//! rim, so the rim cells' own mean (up to a cell inside) reads low by about
-//! one cell × dα/dd; the fit has no such bias. The mean is taken along the line (by
-//! arc length).
+//! `α(φ, d) = A(φ) + B(φ)·d` (A and B Fourier series in the curve's polar angle φ, `d`
+//! the distance inside the curve in cells) and extrapolated to the line: `A(φ)` is the
+//! contact angle there. Cells far off a first fit (rim pixels whose colour mixes the
+//! two sides) are left out of the second. A cap's α grows about linearly towards its
+//! rim, so the rim cells' own mean (up to a cell inside) reads low by about one cell ×
+//! dα/dd; the fit has no such bias. The mean is taken along the line (by arc length).
 //!
 //! Units: degrees; distances in cells.
 
@@ -22,6 +22,13 @@ const MAX_ORDER_A: usize = 6;
 
 /// Highest Fourier order of B(φ).
 const MAX_ORDER_B: usize = 2;
+
+/// A cell leaves the second fit when its residual exceeds this many robust standard
+/// deviations of the first fit's …
+const OUTLIER_SIGMAS: f64 = 4.0;
+
+/// … and this many degrees.
+const OUTLIER_FLOOR_DEG: f64 = 0.01;
 
 /// The contact angle along a line.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -71,30 +78,23 @@ pub fn fit_contact_angle(
     }
     let ka = MAX_ORDER_A.min(samples.len() / 40);
     let kb = MAX_ORDER_B.min(ka);
-    let m = 2 * ka + 1 + 2 * kb + 1;
-    if samples.len() < 4 * m {
-        return None;
-    }
-    let mut ata = DMatrix::<f64>::zeros(m, m);
-    let mut atb = DVector::<f64>::zeros(m);
-    let mut row = Vec::with_capacity(m);
-    for &(phi, d, a) in &samples {
-        row.clear();
-        push_basis(&mut row, phi, ka, 1.0);
-        push_basis(&mut row, phi, kb, d);
-        for i in 0..m {
-            atb[i] += row[i] * a;
-            for j in 0..m {
-                ata[(i, j)] += row[i] * row[j];
-            }
-        }
-    }
-    let c = ata.cholesky()?.solve(&atb);
-    let at = |phi: f64| {
-        let mut row = Vec::with_capacity(2 * ka + 1);
-        push_basis(&mut row, phi, ka, 1.0);
-        row.iter().zip(c.iter()).map(|(a, b)| a * b).sum::<f64>()
-    };
+    let first = least_squares(&samples, ka, kb)?;
+    // Cells far off the first fit (mixed or misread rim pixels) leave the second.
+    let res: Vec<f64> = samples
+        .iter()
+        .map(|&(phi, d, a)| (a - model(&first, phi, d, ka, kb)).abs())
+        .collect();
+    let mut sorted = res.clone();
+    sorted.sort_by(f64::total_cmp);
+    let cut = (OUTLIER_SIGMAS * 1.4826 * sorted[sorted.len() / 2]).max(OUTLIER_FLOOR_DEG);
+    let kept: Vec<(f64, f64, f64)> = samples
+        .iter()
+        .zip(&res)
+        .filter(|(_, e)| **e <= cut)
+        .map(|(s, _)| *s)
+        .collect();
+    let c = least_squares(&kept, ka, kb)?;
+    let at = |phi: f64| model(&c, phi, 0.0, ka, kb);
     let w = curve.arc_weights(720);
     let (mut num, mut den) = (0.0, 0.0);
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -109,6 +109,45 @@ pub fn fit_contact_angle(
         mean_deg: num / den,
         min_deg: lo,
         max_deg: hi,
-        cells: samples.len(),
+        cells: kept.len(),
     })
+}
+
+/// The model's row at (φ, d): A's basis, then B's times d.
+fn row_of(phi: f64, d: f64, ka: usize, kb: usize) -> Vec<f64> {
+    let mut row = Vec::with_capacity(2 * (ka + kb) + 2);
+    push_basis(&mut row, phi, ka, 1.0);
+    push_basis(&mut row, phi, kb, d);
+    row
+}
+
+/// α of the model with coefficients `c` at (φ, d).
+fn model(c: &[f64], phi: f64, d: f64, ka: usize, kb: usize) -> f64 {
+    row_of(phi, d, ka, kb)
+        .iter()
+        .zip(c)
+        .map(|(a, b)| a * b)
+        .sum()
+}
+
+/// Least squares of `(φ, d, α)` samples on the model; None with fewer than four samples
+/// per coefficient or a singular system.
+fn least_squares(samples: &[(f64, f64, f64)], ka: usize, kb: usize) -> Option<Vec<f64>> {
+    let m = 2 * (ka + kb) + 2;
+    if samples.len() < 4 * m {
+        return None;
+    }
+    let mut ata = DMatrix::<f64>::zeros(m, m);
+    let mut atb = DVector::<f64>::zeros(m);
+    for &(phi, d, a) in samples {
+        let row = row_of(phi, d, ka, kb);
+        for i in 0..m {
+            atb[i] += row[i] * a;
+            for j in 0..=i {
+                ata[(i, j)] += row[i] * row[j];
+            }
+        }
+    }
+    ata.fill_upper_triangle_with_lower_triangle();
+    Some(ata.cholesky()?.solve(&atb).iter().copied().collect())
 }
