@@ -242,6 +242,41 @@ fn the_issue_cap_at_256_pixels() {
     }
 }
 
+/// A 2.5° cap of 1 mm radius as a CSV θ field on n×n pixels of `px` µm, each pixel's θ
+/// from the mean slope over 4×4 points of it.
+fn area_averaged_cap(dir: &Path, n: usize, px: f64) -> std::path::PathBuf {
+    let (r, beta) = (1000.0f64, 2.5f64.to_radians());
+    let rs = r / beta.sin();
+    let slope = |x: f64, y: f64| {
+        let rho = x.hypot(y);
+        if rho < r {
+            rho / (rs * rs - rho * rho).sqrt()
+        } else {
+            0.0
+        }
+    };
+    let c = (n as f64 - 1.0) / 2.0;
+    let mut text = String::new();
+    for j in 0..n {
+        let row: Vec<String> = (0..n)
+            .map(|i| {
+                let mut s = 0.0;
+                for (a, b) in (0..16).map(|k| (k % 4, k / 4)) {
+                    let x = (i as f64 - c + (a as f64 - 1.5) / 4.0) * px;
+                    let y = (j as f64 - c + (b as f64 - 1.5) / 4.0) * px;
+                    s += slope(x, y) / 16.0;
+                }
+                format!("{:.12}", 2.0 * s.atan().to_degrees())
+            })
+            .collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    let averaged = dir.join("averaged.csv");
+    std::fs::write(&averaged, text).unwrap();
+    averaged
+}
+
 /// Rims that mix the two sides: θ from central differences of the sampled heights
 /// (`simulate`'s own height-map layer, as `np.gradient` would give) and θ averaged over
 /// each pixel's area (4×4 samples, a renderer that integrates over the pixel). The rim
@@ -275,36 +310,7 @@ fn mixed_rims_still_give_the_contact_angle() {
     .unwrap();
     let sim_cd = dir.path().join("sim-cd");
     simulate(layered.to_str().unwrap(), &sim_cd, &["--noiseless"]);
-    // Area-averaged θ: the mean slope over 4×4 points of each pixel.
-    let (r, beta) = (1000.0f64, 2.5f64.to_radians());
-    let rs = r / beta.sin();
-    let slope = |x: f64, y: f64| {
-        let rho = x.hypot(y);
-        if rho < r {
-            rho / (rs * rs - rho * rho).sqrt()
-        } else {
-            0.0
-        }
-    };
-    let c = (n as f64 - 1.0) / 2.0;
-    let mut text = String::new();
-    for j in 0..n {
-        let row: Vec<String> = (0..n)
-            .map(|i| {
-                let mut s = 0.0;
-                for (a, b) in (0..16).map(|k| (k % 4, k / 4)) {
-                    let x = (i as f64 - c + (a as f64 - 1.5) / 4.0) * px;
-                    let y = (j as f64 - c + (b as f64 - 1.5) / 4.0) * px;
-                    s += slope(x, y) / 16.0;
-                }
-                format!("{:.12}", 2.0 * s.atan().to_degrees())
-            })
-            .collect();
-        text.push_str(&row.join(","));
-        text.push('\n');
-    }
-    let averaged = dir.path().join("averaged.csv");
-    std::fs::write(&averaged, text).unwrap();
+    let averaged = area_averaged_cap(dir.path(), n, px);
     let truth_h = read_f32_tiff(&truth).unwrap();
     for (what, field) in [
         ("central differences", sim_cd.join("theta_deg.tiff")),
