@@ -59,6 +59,7 @@ pub fn run() {
                     polarity: &pol,
                     margin_px: 2,
                     pins: &[],
+                    contact_line: true,
                 },
             )
             .unwrap()

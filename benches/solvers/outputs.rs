@@ -52,6 +52,7 @@ pub fn run() {
             polarity: Polarity::Bump,
             dents: vec![],
             references: vec![],
+            contact_line: true,
             inclination_only: false,
             flat_theta_deg: 1e-6,
             max_memory_mib: 8192,
