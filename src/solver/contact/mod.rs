@@ -59,6 +59,10 @@ pub const SEPARATION_CELLS: f64 = 0.75;
 /// is about 0.2).
 pub const MAX_RMS_CELLS: f64 = 0.5;
 
+/// Rims whose mean slope is below this share of the component's largest slope are a
+/// foot where the slope falls to zero, not a contact line; no curve is fitted.
+pub const FOOT_SHARE: f64 = 0.05;
+
 /// A rim cell is on a contact line when its slope extrapolated to the curve is at least
 /// this share of the component's largest slope …
 pub const JUMP_SHARE: f64 = 0.1;
@@ -325,6 +329,15 @@ pub fn locate(p: &Problem, comp: &[usize]) -> Option<ContactLine> {
     let (nx, s) = (p.nx, p.spacing_um);
     let (points, labelled, rim_cells) = rim(p, comp)?;
     if points.len() < MIN_RIM_POINTS {
+        return None;
+    }
+    // A slope that falls to zero at the edge (a bump's foot) has no contact line: leave
+    // before fitting a curve (the rim of a sharp or mixed droplet reads a good part of
+    // the largest slope, a bump's foot a few per cent at most).
+    let f_top = comp.iter().map(|&k| p.slope[k]).fold(0.0, f64::max);
+    let rim_mean =
+        rim_cells.iter().map(|&k| p.slope[k]).sum::<f64>() / rim_cells.len().max(1) as f64;
+    if rim_mean < FOOT_SHARE * f_top {
         return None;
     }
     let frame = Frame::of_region(comp.iter().map(|&k| ((k % nx) as f64, (k / nx) as f64)))?;
