@@ -132,6 +132,20 @@ pub fn neighbours4(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize
     .flatten()
 }
 
+/// The in-frame 8-neighbours of pixel `k` (row by row, `k` itself left out).
+#[inline]
+pub fn neighbours8(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = ((k % nx) as isize, (k / nx) as isize);
+    (-1..=1isize)
+        .flat_map(move |dy| (-1..=1isize).map(move |dx| (dx, dy)))
+        .filter(|&d| d != (0, 0))
+        .filter_map(move |(dx, dy)| {
+            let (xx, yy) = (x + dx, y + dy);
+            (xx >= 0 && yy >= 0 && xx < nx as isize && yy < ny as isize)
+                .then_some(yy as usize * nx + xx as usize)
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -23,6 +23,7 @@
 //!
 //! Units: cell indices of the feature's problem patch; heights µm.
 
+use crate::grid::neighbours8;
 use crate::solver::{Cell, Problem, SolverError};
 
 /// Solves a variant of the feature's problem the way the feature was solved.
@@ -39,18 +40,6 @@ pub struct Ambiguity {
     pub regions: usize,
     /// Cells (of the patch) whose height depends on them.
     pub cells: Vec<usize>,
-}
-
-fn neighbours8(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = ((k % nx) as isize, (k / nx) as isize);
-    (-1..=1isize)
-        .flat_map(move |dy| (-1..=1isize).map(move |dx| (dx, dy)))
-        .filter(|&d| d != (0, 0))
-        .filter_map(move |(dx, dy)| {
-            let (xx, yy) = (x + dx, y + dy);
-            (xx >= 0 && yy >= 0 && xx < nx as isize && yy < ny as isize)
-                .then_some(yy as usize * nx + xx as usize)
-        })
 }
 
 /// The singular cells of a problem (module docs), pinned cells aside.

@@ -117,22 +117,7 @@ pub fn apply_pins(
             while i < patch.len() {
                 let c = patch[i];
                 i += 1;
-                let (x, y) = ((c % g.w) as isize, (c / g.w) as isize);
-                for (dx, dy) in [
-                    (-1, -1),
-                    (0, -1),
-                    (1, -1),
-                    (-1, 0),
-                    (1, 0),
-                    (-1, 1),
-                    (0, 1),
-                    (1, 1),
-                ] {
-                    let (xx, yy) = (x + dx, y + dy);
-                    if xx < 0 || yy < 0 || xx >= g.w as isize || yy >= g.h as isize {
-                        continue;
-                    }
-                    let q = yy as usize * g.w + xx as usize;
+                for q in crate::grid::neighbours8(c, g.w, g.h) {
                     if !pinned[q] && cells[q] == Cell::Unknown && slope[q] <= flat_slope {
                         pinned[q] = true;
                         patch.push(q);

@@ -117,7 +117,6 @@ pub struct ContactLine {
 
 /// The 8-connected components of the unknown cells.
 pub fn components(p: &Problem) -> Vec<Vec<usize>> {
-    let (nx, ny) = (p.nx as isize, p.ny as isize);
     let mut seen = vec![false; p.cells.len()];
     let mut out = Vec::new();
     for s in 0..p.cells.len() {
@@ -130,22 +129,7 @@ pub fn components(p: &Problem) -> Vec<Vec<usize>> {
         while i < comp.len() {
             let k = comp[i];
             i += 1;
-            let (x, y) = (k as isize % nx, k as isize / nx);
-            for (dx, dy) in [
-                (-1, -1),
-                (0, -1),
-                (1, -1),
-                (-1, 0),
-                (1, 0),
-                (-1, 1),
-                (0, 1),
-                (1, 1),
-            ] {
-                let (xx, yy) = (x + dx, y + dy);
-                if xx < 0 || yy < 0 || xx >= nx || yy >= ny {
-                    continue;
-                }
-                let q = (yy * nx + xx) as usize;
+            for q in crate::grid::neighbours8(k, p.nx, p.ny) {
                 if !seen[q] && p.cells[q] == Cell::Unknown {
                     seen[q] = true;
                     comp.push(q);
