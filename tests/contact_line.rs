@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{reconstruct, simulate};
+use common::{reconstruct, simulate, write_theta_csv};
 use oneshot_brdf::imageio::read_f32_tiff;
 use serde_json::Value;
 use std::path::Path;
@@ -143,17 +143,9 @@ fn an_elliptic_droplet_from_a_csv_angle_field() {
     };
     let c = (n as f64 - 1.0) / 2.0 + 0.3;
     let xy = |i: usize| (i as f64 - c) * px;
-    let mut text = String::new();
-    for j in 0..n {
-        let row: Vec<String> = (0..n)
-            .map(|i| format!("{:.12}", 2.0 * at(xy(i), xy(j)).1.atan().to_degrees()))
-            .collect();
-        text.push_str(&row.join(","));
-        text.push('\n');
-    }
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("ellipse.csv");
-    std::fs::write(&f, text).unwrap();
+    write_theta_csv(&f, n, |i, j| 2.0 * at(xy(i), xy(j)).1.atan().to_degrees());
     let out = dir.path().join("out");
     ok(&reconstruct(&[
         "--angle-field",
@@ -256,24 +248,16 @@ fn area_averaged_cap(dir: &Path, n: usize, px: f64) -> std::path::PathBuf {
         }
     };
     let c = (n as f64 - 1.0) / 2.0;
-    let mut text = String::new();
-    for j in 0..n {
-        let row: Vec<String> = (0..n)
-            .map(|i| {
-                let mut s = 0.0;
-                for (a, b) in (0..16).map(|k| (k % 4, k / 4)) {
-                    let x = (i as f64 - c + (a as f64 - 1.5) / 4.0) * px;
-                    let y = (j as f64 - c + (b as f64 - 1.5) / 4.0) * px;
-                    s += slope(x, y) / 16.0;
-                }
-                format!("{:.12}", 2.0 * s.atan().to_degrees())
-            })
-            .collect();
-        text.push_str(&row.join(","));
-        text.push('\n');
-    }
     let averaged = dir.join("averaged.csv");
-    std::fs::write(&averaged, text).unwrap();
+    write_theta_csv(&averaged, n, |i, j| {
+        let mut s = 0.0;
+        for (a, b) in (0..16).map(|k| (k % 4, k / 4)) {
+            let x = (i as f64 - c + (a as f64 - 1.5) / 4.0) * px;
+            let y = (j as f64 - c + (b as f64 - 1.5) / 4.0) * px;
+            s += slope(x, y) / 16.0;
+        }
+        2.0 * s.atan().to_degrees()
+    });
     averaged
 }
 

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{reconstruct, reconstruct_image, root, simulate};
+use common::{reconstruct, reconstruct_image, root, simulate, write_theta_csv};
 use oneshot_brdf::imageio::read_f32_tiff;
 use oneshot_brdf::solver::Cell;
 use oneshot_brdf::solver::fields::refined_reference;
@@ -186,24 +186,15 @@ fn the_pixel_size_comes_from_the_file_and_clean_input_is_not_flagged() {
 fn a_bump_on_a_plateau_is_solved_from_it() {
     let dir = tempfile::tempdir().unwrap();
     let (n, px) = (120usize, 5.0);
-    let mut text = String::new();
-    for j in 0..n {
-        let row: Vec<String> = (0..n)
-            .map(|i| {
-                let r = ((i as f64 - 59.5).powi(2) + (j as f64 - 59.5).powi(2)).sqrt();
-                if (30.0..45.0).contains(&r) || r < 12.0 {
-                    "1.0"
-                } else {
-                    "0"
-                }
-                .to_string()
-            })
-            .collect();
-        text.push_str(&row.join(","));
-        text.push('\n');
-    }
     let f = dir.path().join("mesa.csv");
-    std::fs::write(&f, text).unwrap();
+    write_theta_csv(&f, n, |i, j| {
+        let r = ((i as f64 - 59.5).powi(2) + (j as f64 - 59.5).powi(2)).sqrt();
+        if (30.0..45.0).contains(&r) || r < 12.0 {
+            1.0
+        } else {
+            0.0
+        }
+    });
     let out = dir.path().join("out");
     ok(&reconstruct(&[
         "--angle-field",
@@ -284,19 +275,11 @@ fn a_crater_is_flagged_ambiguous_until_its_floor_is_pinned() {
             0.0
         }
     };
-    let mut text = String::new();
-    for j in 0..n {
-        let row: Vec<String> = (0..n)
-            .map(|i| {
-                let r = (i as f64 - c).hypot(j as f64 - c);
-                format!("{:.9}", 2.0 * dh(r).abs().atan().to_degrees())
-            })
-            .collect();
-        text.push_str(&row.join(","));
-        text.push('\n');
-    }
     let f = dir.path().join("crater.csv");
-    std::fs::write(&f, text).unwrap();
+    write_theta_csv(&f, n, |i, j| {
+        let r = (i as f64 - c).hypot(j as f64 - c);
+        2.0 * dh(r).abs().atan().to_degrees()
+    });
     let run = |out: &Path, extra: &[&str]| {
         let mut args = vec![
             "--angle-field",

@@ -1,6 +1,6 @@
 //! Helpers shared by the integration tests that run the real binaries: the crate root,
 //! the `reconstruct` and `simulate` runners, and `reconstruct` on an image with the
-//! shipped calibration.
+//! shipped calibration, and angle fields written as CSV.
 #![allow(dead_code)] // each test crate uses its own subset
 
 use std::path::{Path, PathBuf};
@@ -42,4 +42,15 @@ pub fn simulate(scene: &str, out: &Path, extra: &[&str]) {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Writes an n×n angle field (θ degrees at column i, row j, 12 decimals) as CSV.
+pub fn write_theta_csv(path: &Path, n: usize, theta_deg: impl Fn(usize, usize) -> f64) {
+    let mut text = String::new();
+    for j in 0..n {
+        let row: Vec<String> = (0..n).map(|i| format!("{:.12}", theta_deg(i, j))).collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    std::fs::write(path, text).expect("the field is written");
 }
