@@ -58,7 +58,7 @@ fn main() {
         pixel_um: None,
         system: None,
         out_dir: dir.join("out"),
-        solver: "auto".into(),
+        solver: Default::default(),
         polarity: Polarity::Bump,
         dents: vec![],
         references: vec![],

@@ -48,7 +48,7 @@ pub fn run() {
             pixel_um: Some(c.spacing_um),
             system: None,
             out_dir: dir.join("out"),
-            solver: "fmm2".into(),
+            solver: oneshot_brdf::solver::SolverSpec::parse("fmm2").unwrap(),
             polarity: Polarity::Bump,
             dents: vec![],
             references: vec![],

@@ -274,7 +274,7 @@ fn run(a: &Args, cancel: &AtomicBool) -> Result<Outcome, Failure> {
         pixel_um,
         system,
         out_dir: a.out.clone(),
-        solver: a.solver.clone(),
+        solver: oneshot_brdf::solver::SolverSpec::parse(&a.solver).map_err(|e| e.to_string())?,
         polarity: match a.polarity {
             PolarityArg::Bump => Polarity::Bump,
             PolarityArg::Dent => Polarity::Dent,

@@ -75,8 +75,8 @@ pub struct ReconstructJob {
     pub system: Option<SystemDefinition>,
     /// Output folder.
     pub out_dir: PathBuf,
-    /// Solver name.
-    pub solver: String,
+    /// The height solver (checked where the name came in).
+    pub solver: crate::solver::SolverSpec,
     /// Polarity of every feature not listed in `dents`.
     pub polarity: Polarity,
     /// Pixels `[x, y]` inside features that are dents.
@@ -247,11 +247,7 @@ impl ReconstructJob {
         };
         let hook = self.solver_progress.as_ref().map(|h| h.0.clone());
         let solver = by_name_with_progress(name, hook).ok_or_else(|| {
-            ReconstructError::Usage(format!(
-                "unknown solver {:?}; choose auto, {}, dnn, dnn:N or dnn-c2f[:N] (N iterations > 0)",
-                self.solver,
-                crate::solver::SOLVER_NAMES.join(", ")
-            ))
+            ReconstructError::Usage(crate::solver::UnknownSolver(name.into()).to_string())
         })?;
         let mut t = Timings::default();
         let mut warnings = Vec::new();

@@ -248,6 +248,46 @@ pub fn by_name_with_progress(
     }
 }
 
+/// A solver name checked once where it enters (`--solver`, a Python call): a name
+/// [`by_name`] knows, kept as text for reports.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SolverSpec(String);
+
+/// A solver name [`by_name`] does not know.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown solver {0:?}; choose auto, fmm2dc1-10, fmm1, fmm2, fmm3, msfm1-3, fsm1, dnn, dnn:N or dnn-c2f[:N] (N iterations > 0)"
+)]
+pub struct UnknownSolver(pub String);
+
+impl SolverSpec {
+    /// Checks `name` against [`by_name`].
+    pub fn parse(name: &str) -> Result<Self, UnknownSolver> {
+        let name = name.trim();
+        by_name(name)
+            .map(|_| Self(name.to_string()))
+            .ok_or_else(|| UnknownSolver(name.to_string()))
+    }
+
+    /// The name.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        Self(DEFAULT_SOLVER.to_string())
+    }
+}
+
+impl std::str::FromStr for SolverSpec {
+    type Err = UnknownSolver;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::parse(s)
+    }
+}
+
 /// Names accepted by [`by_name`].
 pub const SOLVER_NAMES: [&str; 11] = [
     "auto", "fmm2dc1", "fmm2dc2", "fmm2dc3", "fmm1", "fmm2", "fmm3", "msfm1", "msfm2", "msfm3",
@@ -269,6 +309,27 @@ pub const IMAGE_SOLVER: &str = "fmm2";
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn solver_specs_are_checked_where_they_enter() {
+        for ok in [
+            "auto",
+            "fmm2",
+            "fmm2dc3",
+            "msfm1",
+            "fsm1",
+            "dnn",
+            "dnn:500",
+            "dnn-c2f:40",
+        ] {
+            assert_eq!(SolverSpec::parse(ok).unwrap().as_str(), ok);
+        }
+        for bad in ["fmm4", "fmm2dc0", "dnn:0", "dnn-x", ""] {
+            let e = SolverSpec::parse(bad).unwrap_err();
+            assert!(e.to_string().contains("unknown solver"), "{e}");
+        }
+        assert_eq!(SolverSpec::default().as_str(), DEFAULT_SOLVER);
+    }
 
     /// A large grid (validated in parallel) reports the first bad slope in row-major
     /// order, as a small one does.
