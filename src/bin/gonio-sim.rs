@@ -118,6 +118,17 @@ enum Protocol {
 }
 
 /// Waits for Ctrl-C, SIGTERM or SIGHUP.
+/// Prints the port's path (first line of stdout) and what is served there, then waits
+/// for Ctrl-C, SIGTERM or SIGHUP.
+fn announce_and_wait(path: &std::path::Path, what: &str, serial: &dyn std::fmt::Display) {
+    println!("{}", path.display());
+    eprintln!(
+        "gonio-sim: serving {what}, serial {serial}, at {} (Ctrl-C to stop)",
+        path.display()
+    );
+    wait_for_stop();
+}
+
 fn wait_for_stop() {
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();
@@ -165,13 +176,11 @@ fn serve_zaber(a: &Args) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    println!("{}", server.path().display());
-    eprintln!(
-        "gonio-sim: serving a simulated Zaber ASCII rotary stage, serial {}, at {} (Ctrl-C to stop)",
-        server.handle().serial(),
-        server.path().display()
+    announce_and_wait(
+        server.path(),
+        "a simulated Zaber ASCII rotary stage",
+        &server.handle().serial(),
     );
-    wait_for_stop();
     let n = server.handle().requests();
     drop(server);
     eprintln!("gonio-sim: stopped after {n} requests");
@@ -252,13 +261,11 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    println!("{}", server.path().display());
-    eprintln!(
-        "gonio-sim: serving the simulated GT-2 stage, serial {}, at {} (Ctrl-C to stop)",
-        server.handle().serial(),
-        server.path().display()
+    announce_and_wait(
+        server.path(),
+        "the simulated GT-2 stage",
+        &server.handle().serial(),
     );
-    wait_for_stop();
     let stats = server.handle().stats();
     drop(server);
     eprintln!("gonio-sim: stopped after {} requests", stats.requests);

@@ -162,16 +162,7 @@ impl<T: Transport> Stage<T> {
             homed: vec![],
             last_up: vec![],
             reconnecting: false,
-            neutral: crate::stage::tilt::StageIdentity {
-                backend: String::new(),
-                vendor: String::new(),
-                model: String::new(),
-                serial: String::new(),
-                firmware: String::new(),
-                axes: 0,
-                units_per_deg: 1.0,
-                travel_deg: vec![],
-            },
+            neutral: crate::stage::tilt::StageIdentity::unread("", ""),
         };
         let _ = s.t.discard_input();
         s.handshake()?;

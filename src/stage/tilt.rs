@@ -34,6 +34,21 @@ pub struct StageIdentity {
 }
 
 impl StageIdentity {
+    /// The identity before the handshake: backend and vendor known, nothing read yet
+    /// (no axes, 1 unit per degree).
+    pub fn unread(backend: &str, vendor: &str) -> Self {
+        Self {
+            backend: backend.into(),
+            vendor: vendor.into(),
+            model: String::new(),
+            serial: String::new(),
+            firmware: String::new(),
+            axes: 0,
+            units_per_deg: 1.0,
+            travel_deg: vec![],
+        }
+    }
+
     /// An axis's travel, degrees; `None` for no such axis.
     pub fn travel(&self, axis: u8) -> Option<(f64, f64)> {
         self.travel_deg

@@ -77,16 +77,7 @@ impl<T: Transport> ZaberStage<T> {
         let mut s = Self {
             t: transport,
             cfg,
-            identity: StageIdentity {
-                backend: "zaber".into(),
-                vendor: "Zaber".into(),
-                model: String::new(),
-                serial: String::new(),
-                firmware: String::new(),
-                axes: 0,
-                units_per_deg: 1.0,
-                travel_deg: vec![],
-            },
+            identity: StageIdentity::unread("zaber", "Zaber"),
             next_id: 0,
             stats: DriverStats::default(),
             rx: Vec::new(),
