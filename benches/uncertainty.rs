@@ -1,14 +1,19 @@
 //! Monte Carlo coverage of the expanded uncertainty (issue #15), the full table for
 //! BENCHMARKS.md: `cargo build --release && cargo bench --bench uncertainty`. Each
-//! shipped scene is rendered with five noise seeds by the real `simulate` binary and
-//! reconstructed by the real `reconstruct` (shipped calibration); per scene: the share
-//! of valid feature pixels whose true height lies within ±U, the peaks within their
-//! ±U, and the median U against the median actual error (targets: 95 % ± 3 %, every
-//! peak, median U ≤ 3 × median error).
+//! shipped scene is rendered by the real `simulate` binary five times, each with its
+//! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
+//! `reconstruct` with a calibration of its own (an independent simulated sweep,
+//! `gonio-calibrate --simulate --seed 100+i`); per scene: the share of valid feature
+//! pixels whose true height lies within ±U, the peaks within their ±U, and the median
+//! U against the median actual error (targets: 95 % ± 3 % of pixels and of peaks,
+//! median U ≤ 3 × median error). The peaks outside their ±U are listed.
 
 use oneshot_brdf::io::image::read_f32_tiff;
 use oneshot_brdf::reconstruct::uncertainty::Coverage;
 use std::process::Command;
+
+/// The camera's exposure (share of full well at peak) of each render.
+const EXPOSURES: [f64; 5] = [0.9, 0.6, 0.75, 0.95, 0.5];
 
 fn run(bin: &str, args: &[&str]) {
     let o = Command::new(format!("target/release/{bin}"))
@@ -28,6 +33,18 @@ fn main() {
         "| scene | pixels | pixel coverage % | peaks covered | median abs error µm | median U µm | U / error |"
     );
     println!("|---|---|---|---|---|---|---|");
+    let mut missed = Vec::new();
+    let calibs: Vec<String> = (1..=EXPOSURES.len())
+        .map(|i| {
+            let c = dir.join(format!("calib{i}"));
+            let seed = (100 + i).to_string();
+            run(
+                "gonio-calibrate",
+                &["--simulate", "--seed", &seed, "-o", c.to_str().unwrap()],
+            );
+            c.join("fit.json").to_str().unwrap().to_string()
+        })
+        .collect();
     for (scene, extra) in [
         ("inspection-mix", &["--dent", "655,427"][..]),
         ("convex-37um", &[][..]),
@@ -35,23 +52,34 @@ fn main() {
     ] {
         let mut cov = Coverage::default();
         let (mut peaks, mut peaks_ok) = (0usize, 0usize);
-        for seed in 1..=5 {
+        for (i, (exposure, calib)) in EXPOSURES.iter().zip(&calibs).enumerate() {
+            let seed = i + 1;
             let (s, r) = (
                 dir.join(format!("{scene}-s{seed}")),
                 dir.join(format!("{scene}-r{seed}")),
             );
-            let file = format!("calib-data/scenes/{scene}.json");
+            let mut json: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(format!("calib-data/scenes/{scene}.json")).unwrap(),
+            )
+            .unwrap();
+            json["camera"] = serde_json::json!({ "exposure": exposure });
+            std::fs::create_dir_all(&dir).unwrap();
+            let file = dir.join(format!("{scene}-{seed}.json"));
+            std::fs::write(&file, json.to_string()).unwrap();
             let seed = seed.to_string();
             run(
                 "simulate",
-                &["--scene", &file, "--seed", &seed, "-o", s.to_str().unwrap()],
+                &[
+                    "--scene",
+                    file.to_str().unwrap(),
+                    "--seed",
+                    &seed,
+                    "-o",
+                    s.to_str().unwrap(),
+                ],
             );
             let img = s.join("image.png");
-            let mut args = vec![
-                "--calib",
-                "calib-data/calibration/fit.json",
-                img.to_str().unwrap(),
-            ];
+            let mut args = vec!["--calib", calib.as_str(), img.to_str().unwrap()];
             args.extend_from_slice(extra);
             args.extend_from_slice(&["--outputs", "height,uncertainty", "-o", r.to_str().unwrap()]);
             run("reconstruct", &args);
@@ -71,6 +99,12 @@ fn main() {
                     f["peak_u_um"].as_f64().unwrap(),
                 );
                 peaks_ok += usize::from((p - t).abs() <= pu);
+                if (p - t).abs() > pu {
+                    missed.push(format!(
+                        "{scene} seed {seed} feature {}: peak {p:.4} µm, truth {t:.4}, U {pu:.4}",
+                        f["label"]
+                    ));
+                }
             }
         }
         let (e, u) = cov.medians_um();
@@ -80,6 +114,9 @@ fn main() {
             100.0 * cov.share(),
             u / e
         );
+    }
+    for m in &missed {
+        println!("\npeak not covered: {m}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -308,7 +308,7 @@ impl ReconstructJob {
             .calibration_u
             .as_ref()
             .map_or(a.flat_deg, |c| c.dead_zone_theta_deg);
-        let feet = crate::reconstruct::uncertainty::feet(&a.theta_deg, &r.label, dead_deg);
+        let feet = crate::reconstruct::feet::feet(&a.theta_deg, &r.height_um, &r.label, dead_deg);
         let mut u = self.uncertainty_stage(a, solver, &r, &feet)?;
         let mut features = r.features;
         let mut h = r.height_um;
@@ -378,7 +378,7 @@ impl ReconstructJob {
         a: &AngleInput,
         solver: &dyn crate::solver::HeightSolver,
         r: &HeightResult,
-        feet: &[crate::reconstruct::uncertainty::Foot],
+        feet: &[crate::reconstruct::feet::Foot],
     ) -> Result<Option<(Grid<f64>, UncertaintyBudget)>, ReconstructError> {
         use crate::reconstruct::uncertainty as unc;
         let Some(cal) = a.calibration_u.as_ref().filter(|_| self.uncertainty) else {
@@ -395,11 +395,22 @@ impl ReconstructJob {
         });
         let h_rand = self.solve_heights(a, &pert.random_theta_deg, solver)?;
         let h_sys = self.solve_heights(a, &pert.systematic_theta_deg, solver)?;
+        // The solve's own truncation error: the same angles through a solver of
+        // another order (the defect correction of fmm2, or one more of it).
+        let reference = if solver.name() == "fmm2dc1" {
+            "fmm2dc2"
+        } else {
+            "fmm2dc1"
+        };
+        let reference = crate::solver::by_name(reference)
+            .ok_or_else(|| crate::solver::UnknownSolver(reference.into()))?;
+        let h_ref = self.solve_heights(a, &a.theta_deg, reference.as_ref())?;
         let foot: Vec<f64> = feet.iter().map(|f| f.u_um).collect();
         let u = unc::expanded_um(
             &r.height_um,
             &h_rand.height_um,
             &h_sys.height_um,
+            &h_ref.height_um,
             &r.label,
             &foot,
             p.pixel_u_rel,
@@ -475,7 +486,7 @@ impl IsoU {
 fn apply_feet(
     features: &mut [FeatureSummary],
     label: &[u32],
-    feet: &[crate::reconstruct::uncertainty::Foot],
+    feet: &[crate::reconstruct::feet::Foot],
     h: &mut Grid<f64>,
 ) {
     let area_um2 = h.pixel_um() * h.pixel_um();

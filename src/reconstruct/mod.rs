@@ -9,6 +9,7 @@
 //!   on it.
 //! * [`height`] – θ → height, per feature, on the flat reference.
 //! * [`contact`] – a feature's contact angle and fitted contact line.
+//! * [`feet`] – the foot of a feature that the flat reference swallowed, corrected.
 //! * [`uncertainty`] – the expanded uncertainty of every height (GUM), propagated
 //!   through the solve.
 //! * [`pins`] – heights the user knows, applied to a feature.
@@ -21,6 +22,7 @@
 pub mod ambiguity;
 pub mod angles;
 pub mod contact;
+pub mod feet;
 pub mod height;
 pub mod huemap;
 pub mod input;

@@ -14,12 +14,8 @@
 //! * *dead zone*: slopes under the dead zone θ_d read as flat, a one-sided error of at
 //!   most tan(θ_d/2) per unit length, taken as uniform (u = bound/√3), on a feature's
 //!   pixels that read flat. Outside a feature's rim the reference plane swallows its
-//!   foot: where the rim's slope is close to the dead zone (no sharp contact line)
-//!   the foot lies between the heights a linear and an exponential fall of the rim's
-//!   slope α_r to the flat would leave, α_r²/(2g) and α_r²/g (g = dα/ds between the rim
-//!   and the ring inside it). [`feet`] gives the correction (the midpoint, which the
-//!   height stage adds to the feature: GUM corrects known systematic effects) and its
-//!   uncertainty (uniform between the two).
+//!   foot: [`crate::reconstruct::feet`] gives the correction (which the height stage
+//!   adds to the feature: GUM corrects known systematic effects) and its uncertainty.
 //! * *pixel size*: a relative uncertainty of the pixel size scales the heights.
 //!
 //! **Propagation.** The height is the integral of f = tan α along its characteristic
@@ -28,10 +24,13 @@
 //! A systematic error (calibration, dead zone) adds along the path: δf = sec²α·u_α.
 //! Independent noise adds in quadrature: the variance is Δs·∫ g² ds with g = sec²α·σ_α,
 //! the solve of f + Δs·g² (the bound for one path; the solver's averaging of
-//! neighbouring paths makes the real variance smaller). Two extra solves in all.
-//! u² = u_random² + u_systematic² + u_foot² + (u_rel·h)².
+//! neighbouring paths makes the real variance smaller). The solve itself has a
+//! truncation error (fmm2's grows along the path: a swing of
+//! surface at 256², 0.03 % of the height), estimated a posteriori as the difference from a solve of the
+//! same angles by a solver of another order (fmm2's defect correction). Three extra
+//! solves in all. u² = u_random² + u_systematic² + u_solve² + u_foot² + (u_rel·h)².
 
-use crate::grid::{Grid, neighbours4};
+use crate::grid::Grid;
 
 /// Half-width of the window the local θ noise is averaged over, pixels.
 pub const NOISE_RADIUS_PX: usize = 4;
@@ -211,99 +210,16 @@ pub fn perturbations(
     }
 }
 
-/// The foot of a feature that the reference plane swallowed (µm, ≥ 0, away from the
-/// reference in the feature's direction) and the standard uncertainty of that
-/// estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Foot {
-    /// The correction, µm: the midpoint of the linear and exponential tails.
-    pub correction_um: f64,
-    /// Its standard uncertainty, µm: a uniform distribution between the two tails.
-    pub u_um: f64,
-}
-
-/// Every feature's [`Foot`] (index = label, 0 unused). From the rim's mean slope α_r
-/// and its gradient g to the ring inside it, a slope that falls to the flat linearly
-/// leaves a foot α_r²/(2g) high, one that decays exponentially α_r²/g; the true foot
-/// lies between (checked on Gaussian, trigonometric and bead feet), so the correction
-/// is 3/4·α_r²/g with a uniform ±1/4 of it. No gradient: at most α_r times the
-/// feature's equivalent radius, half of it ± half. A steep rim (three times the dead
-/// zone's slope or more: a contact line) has no foot.
-pub fn feet(theta_deg: &Grid<f64>, label: &[u32], dead_deg: f64) -> Vec<Foot> {
-    let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
-    let t = theta_deg.data();
-    let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
-    let alpha = |k: usize| (t[k] / 2.0).to_radians().tan();
-    // Ring 1: a 4-neighbour in another label; ring 2: a 4-neighbour in ring 1.
-    let ring: Vec<u8> = (0..nx * ny)
-        .map(|k| {
-            let l = label[k];
-            u8::from(l > 0 && neighbours4(k, nx, ny).any(|q| label[q] != l))
-        })
-        .collect();
-    let mut sums = vec![[0.0f64; 2]; n_labels];
-    let mut counts = vec![[0usize; 3]; n_labels];
-    for k in 0..nx * ny {
-        let l = label[k] as usize;
-        if l == 0 {
-            continue;
-        }
-        counts[l][2] += 1;
-        if !t[k].is_finite() {
-            continue;
-        }
-        let r = if ring[k] == 1 {
-            0
-        } else if neighbours4(k, nx, ny).any(|q| ring[q] == 1) {
-            1
-        } else {
-            continue;
-        };
-        sums[l][r] += alpha(k);
-        counts[l][r] += 1;
-    }
-    let a_d = (dead_deg.to_radians() / 2.0).tan();
-    let third = 1.0 / 3f64.sqrt();
-    (0..n_labels)
-        .map(|l| {
-            let [n_rim, n_in, area_px] = counts[l];
-            if l == 0 || n_rim == 0 || n_in == 0 {
-                return Foot::default();
-            }
-            let (a_rim, a_in) = (sums[l][0] / n_rim as f64, sums[l][1] / n_in as f64);
-            if a_rim >= 3.0 * a_d {
-                return Foot::default();
-            }
-            let cap = a_rim * (area_px as f64 / std::f64::consts::PI).sqrt() * theta_deg.pixel_um();
-            let grad = (a_in - a_rim) / theta_deg.pixel_um();
-            let exp = if grad > 0.0 {
-                a_rim * a_rim / grad
-            } else {
-                f64::INFINITY
-            };
-            if exp <= cap {
-                Foot {
-                    correction_um: 0.75 * exp,
-                    u_um: 0.25 * exp * third,
-                }
-            } else {
-                Foot {
-                    correction_um: 0.5 * cap,
-                    u_um: 0.5 * cap * third,
-                }
-            }
-        })
-        .collect()
-}
-
 /// Combines the parts into the expanded uncertainty U = K·u of every height, µm (NaN
 /// where the height is NaN): `h` the heights, `h_random` and `h_systematic` the solves
-/// of the perturbed fields, `foot_u` the feet's standard uncertainties per label (index
-/// 0 unused).
+/// of the perturbed fields, `h_reference` the same angles through a solver of another
+/// order (their difference is the solve's truncation error), `foot_u` the feet's
+/// standard uncertainties per label (index 0 unused).
 pub fn expanded_um(
     h: &Grid<f64>,
     h_random: &Grid<f64>,
     h_systematic: &Grid<f64>,
+    h_reference: &Grid<f64>,
     label: &[u32],
     foot_u: &[f64],
     pixel_u_rel: f64,
@@ -322,7 +238,8 @@ pub fn expanded_um(
             let var = (h_random.data()[k] - v).abs();
             let sys = h_systematic.data()[k] - v;
             let foot = foot_u.get(label[k] as usize).copied().unwrap_or(0.0);
-            let u2 = var + sys * sys + foot * foot + (pixel_u_rel * v).powi(2);
+            let solve = h_reference.data()[k] - v;
+            let u2 = var + sys * sys + solve * solve + foot * foot + (pixel_u_rel * v).powi(2);
             K * if u2.is_finite() { u2.sqrt() } else { 0.0 }
         })
         .collect();
@@ -414,39 +331,5 @@ mod tests {
         v.sort_by(f64::total_cmp);
         let median = v[v.len() / 2];
         assert!((median / sigma - 1.0).abs() < 0.1, "{median} vs {sigma}");
-    }
-
-    #[test]
-    fn a_steep_rim_has_no_foot_and_a_gentle_one_lies_between_the_tails() {
-        let (n, px) = (101, 2.0);
-        let label: Vec<u32> = (0..n * n)
-            .map(|k| {
-                let (x, y) = ((k % n) as f64 - 50.0, (k / n) as f64 - 50.0);
-                u32::from(x.hypot(y) < 30.0)
-            })
-            .collect();
-        let steep =
-            Grid::from_vec(n, n, px, label.iter().map(|&l| 5.0 * l as f64).collect()).unwrap();
-        assert_eq!(feet(&steep, &label, 0.12)[1], Foot::default());
-        // α falls linearly to the rim: α = α_rim + 0.002·(30 − r)·px … in radians.
-        let a_rim = (0.06f64).to_radians();
-        let gentle = Grid::from_fn_par(n, n, px, |x, y| {
-            let r = (x as f64 - 50.0).hypot(y as f64 - 50.0);
-            if r < 30.0 {
-                2.0 * (a_rim + 1e-4 * (30.0 - r) * px).atan().to_degrees()
-            } else {
-                0.0
-            }
-        });
-        let f = feet(&gentle, &label, 0.12)[1];
-        // A linear fall leaves α²/2g: the estimate (3/4 of the exponential tail, from
-        // the rim pixels half a pixel inside the edge) lies above it, within the
-        // exponential tail's factor 2 and the half pixel.
-        let lin = a_rim.tan().powi(2) / 2e-4;
-        assert!(
-            f.correction_um > lin && f.correction_um < 2.2 * lin,
-            "{f:?} vs {lin}"
-        );
-        assert!(f.u_um > 0.0 && f.u_um < 0.3 * f.correction_um);
     }
 }

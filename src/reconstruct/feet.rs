@@ -1,0 +1,323 @@
+//! The foot of a feature that the flat reference swallowed: slopes under the dead zone
+//! θ_d read as flat, so a feature whose slope falls smoothly to the flat (no contact
+//! line) starts its solve some height above the true base. [`feet`] estimates that
+//! height per feature from the slope profile just inside the rim, with its standard
+//! uncertainty (GUM: a known systematic effect is corrected, and the correction's
+//! uncertainty stays in the budget).
+//!
+//! **Model.** The rim (ring 0) is the feature's pixels with a 4-neighbour in another
+//! region, ring r those with a 4-neighbour in ring r − 1; the rings' spacing along the
+//! normal is max(|cos φ|, |sin φ|) pixels for a rim at angle φ to the pixel grid (one
+//! on a straight rim, 1/√2 on a diagonal one), read from the direction of θ's
+//! gradient at every rim pixel. Ring 0 is left out of the fit: its pixels straddle
+//! the dead zone's threshold and the flat. A quadratic α ≈ a + b·t + c·t²/2 (α the tan
+//! of the inclination, t inward) through the mean slopes of rings 1 … 4 gives, at the
+//! middle of its span, the shape κ = c·α/b². Every tail of the family
+//! α = a·(1 + t/(nL))ⁿ (n = 1 a linear fall, n → ∞ an exponential one, n < −1 a power
+//! law) has the same κ = (n − 1)/n everywhere and lies α²/(b·(2 − κ)) below any point
+//! of it, exactly; a Gaussian's tail lies within 3 % of that. Less the height the
+//! quadratic gains from the rim to that point, it is the rim's height. Its standard
+//! uncertainty is the spread of the same estimate over [`SECTORS`] sectors of the rim
+//! (how much the foot under a pixel can differ from the feature's), with a
+//! [`MODEL_U_REL`] model term (the Gaussian's deviation, the spacing's reading, the
+//! extrapolation to the rim: within it on linear, exponential, Gaussian and
+//! trigonometric tails, simulated images included). The solver already put the rim
+//! pixels a step above their flat neighbours: the correction is the rim's height less
+//! their mean solved |h| (never below 0), which keeps the step from being counted
+//! twice. A rim the fit cannot read (too few rings, a slope that does not rise inward,
+//! κ ≥ 1.8) gets at most its slope times the feature's equivalent radius, half of it
+//! ± half. Heights µm, slopes dimensionless, distances pixels then µm.
+
+use crate::grid::{Grid, neighbours4};
+
+/// How many rings inside the rim the slope profile is read from.
+const RINGS: usize = 5;
+
+/// How many sectors around its centroid a rim's spread is read from.
+const SECTORS: usize = 8;
+
+/// The foot model's relative standard uncertainty (see the module doc).
+pub const MODEL_U_REL: f64 = 0.1;
+
+/// A feature's foot, µm (≥ 0, away from the reference in the feature's direction).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Foot {
+    /// The correction the height stage adds to the feature, µm.
+    pub correction_um: f64,
+    /// Its standard uncertainty, µm.
+    pub u_um: f64,
+}
+
+/// One rim (a feature's, or a sector of it): the rings' Σ α and counts, the rim
+/// pixels' Σ |h|, the feature's area, and the rim pixels' Σ 1/spacing (rings per pixel
+/// along the normal) with their count.
+#[derive(Debug, Clone, Copy, Default)]
+struct Rings {
+    alpha: [f64; RINGS],
+    h_rim: f64,
+    n: [usize; RINGS],
+    area_px: usize,
+    inv_spacing: f64,
+    n_dir: usize,
+}
+
+/// Every feature's [`Foot`] (index = label, 0 unused), from the angles (θ, degrees),
+/// the solved heights `h_um` and the dead zone (see the module doc). A steep rim
+/// (three times the dead zone's slope or more: a contact line) has no foot.
+pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f64) -> Vec<Foot> {
+    let px_um = theta_deg.pixel_um();
+    let a_d = (dead_deg.to_radians() / 2.0).tan();
+    rings(theta_deg, h_um, label)
+        .iter()
+        .enumerate()
+        .map(|(l, rims)| {
+            let r = &rims[0];
+            if l == 0 || r.n[0] == 0 {
+                return Foot::default();
+            }
+            let a_rim = r.alpha[0] / r.n[0] as f64;
+            if a_rim >= 3.0 * a_d {
+                return Foot::default();
+            }
+            let h_rim = r.h_rim / r.n[0] as f64;
+            let cap_um = a_rim * (r.area_px as f64 / std::f64::consts::PI).sqrt() * px_um;
+            let (foot_um, u_um) = match tail_um(r, px_um) {
+                Some(f) if f <= cap_um => {
+                    (f, spread_um(&rims[1..], px_um, f).hypot(MODEL_U_REL * f))
+                }
+                _ => (0.5 * cap_um, 0.5 * cap_um / 3f64.sqrt()),
+            };
+            Foot {
+                correction_um: (foot_um - h_rim).max(0.0),
+                u_um,
+            }
+        })
+        .collect()
+}
+
+/// The standard deviation of the sectors' rim heights (µm): how much the foot under
+/// a pixel can differ from the feature's; half of `foot_um` where fewer than half
+/// the sectors can be read.
+fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
+    let v: Vec<f64> = sectors.iter().filter_map(|s| tail_um(s, px_um)).collect();
+    if v.len() * 2 < sectors.len() {
+        return 0.5 * foot_um;
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+}
+
+/// The rim's height above the flat from the fitted tail, µm (None where the fit cannot
+/// read it).
+fn tail_um(r: &Rings, px_um: f64) -> Option<f64> {
+    if r.n[1..].iter().any(|&n| n < 3) || r.n_dir == 0 {
+        return None;
+    }
+    let spacing_px = r.n_dir as f64 / r.inv_spacing;
+    // Least squares in (a, b, c/2) at t = i·spacing, weighted by the rings' counts.
+    let t = |i: usize| i as f64 * spacing_px;
+    let (mut m, mut v) = (nalgebra::Matrix3::zeros(), nalgebra::Vector3::zeros());
+    for i in 1..RINGS {
+        let row = nalgebra::Vector3::new(1.0, t(i), t(i) * t(i));
+        m += row * row.transpose() * r.n[i] as f64;
+        v += row * r.alpha[i];
+    }
+    let beta = m.try_inverse()? * v;
+    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1))).map(|f| f * px_um)
+}
+
+/// The rim's height (pixels × slope) from the quadratic's (a, b, c/2): the family's
+/// α²/(b·(2 − κ)) at `tc`, less the quadratic's gain from the rim to `tc`.
+fn rim_height(p: &nalgebra::Vector3<f64>, tc: f64) -> Option<f64> {
+    let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
+    let (alpha, slope) = (a + b * tc + c * tc * tc / 2.0, b + c * tc);
+    if alpha <= 0.0 || slope <= 0.0 {
+        return None;
+    }
+    let kappa = c * alpha / (slope * slope);
+    if kappa >= 1.8 {
+        return None;
+    }
+    let gained = a * tc + b * tc * tc / 2.0 + c * tc.powi(3) / 6.0;
+    Some(alpha * alpha / (slope * (2.0 - kappa)) - gained)
+}
+
+/// 1 / max(|cos φ|, |sin φ|) for the direction φ of θ's central-difference gradient
+/// at pixel `k` (None at the frame's edge or where it is not finite or zero).
+fn inverse_spacing(t: &[f64], k: usize, nx: usize, ny: usize) -> Option<f64> {
+    let (x, y) = (k % nx, k / nx);
+    if x == 0 || y == 0 || x + 1 == nx || y + 1 == ny {
+        return None;
+    }
+    let (gx, gy) = (t[k + 1] - t[k - 1], t[k + nx] - t[k - nx]);
+    let norm = gx.hypot(gy);
+    (norm > 0.0 && norm.is_finite()).then(|| norm / gx.abs().max(gy.abs()))
+}
+
+/// The [`Rings`] of every label: the whole rim, then its [`SECTORS`] sectors.
+fn rings(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32]) -> Vec<[Rings; SECTORS + 1]> {
+    let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
+    let (t, h) = (theta_deg.data(), h_um.data());
+    let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
+    // Ring 0: a 4-neighbour in another label; ring r: a 4-neighbour in ring r − 1.
+    let mut ring = vec![u8::MAX; nx * ny];
+    for k in 0..nx * ny {
+        if label[k] > 0 && neighbours4(k, nx, ny).any(|q| label[q] != label[k]) {
+            ring[k] = 0;
+        }
+    }
+    for r in 1..RINGS as u8 {
+        for k in 0..nx * ny {
+            if label[k] > 0
+                && ring[k] == u8::MAX
+                && neighbours4(k, nx, ny).any(|q| ring[q] == r - 1)
+            {
+                ring[k] = r;
+            }
+        }
+    }
+    // Every label's centroid, for its sectors.
+    let mut centre = vec![[0.0f64; 3]; n_labels];
+    for (k, &l) in label.iter().enumerate() {
+        let c = &mut centre[l as usize];
+        c[0] += (k % nx) as f64;
+        c[1] += (k / nx) as f64;
+        c[2] += 1.0;
+    }
+    let mut out = vec![[Rings::default(); SECTORS + 1]; n_labels];
+    for k in 0..nx * ny {
+        let l = label[k] as usize;
+        if l == 0 {
+            continue;
+        }
+        let c = centre[l];
+        let phi = ((k / nx) as f64 - c[1] / c[2]).atan2((k % nx) as f64 - c[0] / c[2]);
+        let sector = 1 + ((phi / std::f64::consts::TAU + 0.5) * SECTORS as f64) as usize % SECTORS;
+        for i in [0, sector] {
+            add_pixel(&mut out[l][i], k, ring[k] as usize, t, h, nx, ny);
+        }
+    }
+    out
+}
+
+/// Adds pixel `k` (in ring `ring`) to a rim's sums.
+fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], nx: usize, ny: usize) {
+    r.area_px += 1;
+    if !t[k].is_finite() || ring >= RINGS {
+        return;
+    }
+    r.alpha[ring] += (t[k] / 2.0).to_radians().tan();
+    r.n[ring] += 1;
+    if ring == 0 && h[k].is_finite() {
+        r.h_rim += h[k].abs();
+    }
+    if ring == 0
+        && let Some(inv) = inverse_spacing(t, k, nx, ny)
+    {
+        r.inv_spacing += inv;
+        r.n_dir += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tail: the slope (radians) at s µm inside the edge, the height gained from
+    /// the edge to there (µm), and the true foot: the tail's height beyond the edge.
+    type Tail = (
+        Box<dyn Fn(f64) -> f64 + Sync>,
+        Box<dyn Fn(f64) -> f64 + Sync>,
+        f64,
+    );
+
+    /// A disk of radius 60 px with the tail's slope and heights (the ideal solve: 0 at
+    /// the edge, as if the reference plane ran to it).
+    fn disk(tail: &Tail, px: f64) -> (Grid<f64>, Grid<f64>, Vec<u32>) {
+        let n = 141;
+        let s_um = |x: usize, y: usize| (60.0 - (x as f64 - 70.0).hypot(y as f64 - 70.0)) * px;
+        let label: Vec<u32> = (0..n * n)
+            .map(|k| u32::from(s_um(k % n, k / n) > 0.0))
+            .collect();
+        let inside = |x, y, v: f64| if s_um(x, y) > 0.0 { v } else { 0.0 };
+        let theta = Grid::from_fn_par(n, n, px, |x, y| {
+            inside(x, y, 2.0 * (tail.0)(s_um(x, y)).atan().to_degrees())
+        });
+        let h = Grid::from_fn_par(n, n, px, |x, y| inside(x, y, (tail.1)(s_um(x, y))));
+        (theta, h, label)
+    }
+
+    fn tails() -> Vec<(&'static str, Tail)> {
+        let (a0, g, l, sigma) = (0.0015, 5e-5, 20.0, 150.0);
+        // A Gaussian bump's tail from 3.2σ off its centre, scaled to slope a0 there.
+        let r_e = 3.2 * sigma;
+        let gauss_h = move |s: f64| {
+            let r = r_e - s;
+            a0 * sigma * sigma / r_e * (-(r * r - r_e * r_e) / (2.0 * sigma * sigma)).exp()
+        };
+        let foot = gauss_h(0.0);
+        vec![
+            (
+                "linear",
+                (
+                    Box::new(move |s| a0 + g * s),
+                    Box::new(move |s| a0 * s + g * s * s / 2.0),
+                    a0 * a0 / (2.0 * g),
+                ),
+            ),
+            (
+                "exponential",
+                (
+                    Box::new(move |s| a0 * (s / l).exp()),
+                    Box::new(move |s| a0 * l * ((s / l).exp() - 1.0)),
+                    a0 * l,
+                ),
+            ),
+            (
+                "gaussian",
+                (
+                    Box::new(move |s| gauss_h(s) * (r_e - s) / sigma / sigma),
+                    Box::new(move |s| gauss_h(s) - foot),
+                    foot,
+                ),
+            ),
+        ]
+    }
+
+    #[test]
+    fn a_steep_rim_has_no_foot() {
+        let steep: Tail = (Box::new(|_| 0.04), Box::new(|s| 0.04 * s), 0.0);
+        let (theta, h, label) = disk(&steep, 2.0);
+        assert_eq!(feet(&theta, &h, &label, 0.12)[1], Foot::default());
+    }
+
+    #[test]
+    fn linear_exponential_and_gaussian_tails_are_found_within_their_u() {
+        for (name, tail) in tails() {
+            let (theta, h, label) = disk(&tail, 2.0);
+            let f = feet(&theta, &h, &label, 0.12)[1];
+            let truth = tail.2;
+            assert!(
+                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                "{name}: {f:?} vs {truth}"
+            );
+            assert!(f.u_um < 0.5 * truth, "{name}: {f:?} vs {truth}");
+        }
+    }
+
+    #[test]
+    fn the_solved_rim_height_is_not_added_twice() {
+        let (_, tail) = tails().swap_remove(0);
+        let (theta, h, label) = disk(&tail, 2.0);
+        let f = feet(&theta, &h, &label, 0.12)[1];
+        let step = 0.3 * f.correction_um;
+        let stepped = h.map_par(|v| if *v > 0.0 { v + step } else { 0.0 });
+        let g = feet(&theta, &stepped, &label, 0.12)[1];
+        assert!(
+            (f.correction_um - g.correction_um - step).abs() < 1e-9,
+            "{f:?} {g:?}"
+        );
+        assert!((f.u_um - g.u_um).abs() < 1e-9);
+    }
+}
