@@ -31,10 +31,10 @@
 use crate::grid::{Grid, neighbours4};
 
 /// How many rings inside the rim the slope profile is read from.
-const RINGS: usize = 5;
+pub const RINGS: usize = 5;
 
 /// How many sectors around its centroid a rim's spread is read from.
-const SECTORS: usize = 8;
+pub const SECTORS: usize = 8;
 
 /// The foot model's relative standard uncertainty (see the module doc).
 pub const MODEL_U_REL: f64 = 0.1;

@@ -85,7 +85,7 @@ pub struct FeatureSummary {
     pub iso: Option<crate::metrology::iso::IsoHeight>,
     /// Height added to the whole feature for the foot the reference plane swallowed
     /// (slopes under the dead zone read as flat), µm; 0 for a steep rim
-    /// ([`crate::reconstruct::uncertainty::feet`]). Included in the peak and volume.
+    /// ([`crate::reconstruct::feet::feet`]). Included in the peak and volume.
     pub foot_correction_um: f64,
     /// Expanded uncertainty (k = 2) of `peak_height_um`, µm; absent when not computed
     /// ([`crate::reconstruct::uncertainty`]).
