@@ -1,10 +1,11 @@
 //! Monte Carlo check of `uncertainty.tiff` and `peak_u_um` (issue #15, small version;
-//! the full table, with the targets this model still misses, is `cargo bench --bench
-//! uncertainty` in BENCHMARKS.md): renders of the inspection scene (Gaussian bump and
-//! dent, bead, droplet) with different noise seeds, reconstructed by the real
-//! binaries; the true height must lie within ±U at every feature peak and on at least
-//! 92 % of the valid feature pixels, and the foot correction must bring every peak
-//! within 0.3 % of the truth.
+//! the full table, with independent calibrations and exposures, is `cargo bench
+//! --bench uncertainty` in BENCHMARKS.md): renders of the inspection scene (Gaussian
+//! bump and dent, bead, droplet) and of the paper's surface (Eq. 8, a linear foot)
+//! with different noise seeds, reconstructed by the real binaries; the true height
+//! must lie within ±U at every feature peak and on at least 92 % of the valid feature
+//! pixels, U must not be vacuous (median U ≤ 3 × the median error), and the foot
+//! correction must bring every peak within 0.3 % of the truth.
 
 use oneshot_brdf::io::image::read_f32_tiff;
 use oneshot_brdf::reconstruct::uncertainty::Coverage;
@@ -20,8 +21,20 @@ fn run(bin: &str, args: &[&str]) {
 }
 
 #[test]
-fn expanded_uncertainty_covers_the_true_peaks_and_feature_pixels() {
+fn expanded_uncertainty_covers_the_inspection_scene() {
+    coverage_of("inspection-mix", &["--dent", "655,427"]);
+}
+
+#[test]
+fn expanded_uncertainty_covers_the_papers_surface() {
+    coverage_of("paper-trig-1deg", &[]);
+}
+
+/// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
+/// and checks the coverage (module doc).
+fn coverage_of(scene: &str, extra: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
+    let scene_file = format!("calib-data/scenes/{scene}.json");
     let mut cov = Coverage::default();
     for seed in ["11", "12", "13"] {
         let (sim, rec) = (
@@ -30,33 +43,24 @@ fn expanded_uncertainty_covers_the_true_peaks_and_feature_pixels() {
         );
         run(
             env!("CARGO_BIN_EXE_simulate"),
-            &[
-                "--scene",
-                "calib-data/scenes/inspection-mix.json",
-                "--seed",
-                seed,
-                "-o",
-            ]
-            .iter()
-            .copied()
-            .chain([sim.to_str().unwrap()])
-            .collect::<Vec<_>>(),
+            &["--scene", &scene_file, "--seed", seed, "-o"]
+                .iter()
+                .copied()
+                .chain([sim.to_str().unwrap()])
+                .collect::<Vec<_>>(),
         );
         let image = sim.join("image.png");
-        run(
-            env!("CARGO_BIN_EXE_reconstruct"),
-            &[
-                "--calib",
-                "calib-data/calibration/fit.json",
-                image.to_str().unwrap(),
-                "--dent",
-                "655,427",
-                "--outputs",
-                "height,uncertainty",
-                "-o",
-                rec.to_str().unwrap(),
-            ],
-        );
+        let mut args = vec![
+            "--calib",
+            "calib-data/calibration/fit.json",
+            image.to_str().unwrap(),
+            "--outputs",
+            "height,uncertainty",
+            "-o",
+            rec.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run(env!("CARGO_BIN_EXE_reconstruct"), &args);
         let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
         let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
         let u = read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap();
@@ -73,11 +77,11 @@ fn expanded_uncertainty_covers_the_true_peaks_and_feature_pixels() {
             );
             assert!(
                 (peak - t).abs() <= pu,
-                "seed {seed}: peak {peak} ± {pu} µm misses the true {t} µm"
+                "{scene} seed {seed}: peak {peak} ± {pu} µm misses the true {t} µm"
             );
             assert!(
                 (peak - t).abs() <= 0.003 * t,
-                "seed {seed}: peak {peak} vs {t} µm"
+                "{scene} seed {seed}: peak {peak} vs {t} µm"
             );
         }
     }
@@ -85,10 +89,11 @@ fn expanded_uncertainty_covers_the_true_peaks_and_feature_pixels() {
     let (e_med, u_med) = cov.medians_um();
     assert!(
         coverage >= 0.92,
-        "coverage {:.1} % of {n} pixels",
+        "{scene}: coverage {:.1} % of {n} pixels",
         coverage * 100.0
     );
-    // Not asserted, measured in BENCHMARKS.md: U/error of the median pixel (the
-    // target ≤ 3 is missed here: U is dominated by the foot's uncertainty).
-    eprintln!("median U {u_med:.4} µm, median error {e_med:.4} µm");
+    assert!(
+        u_med <= 3.0 * e_med,
+        "{scene}: median U {u_med:.4} µm is more than 3 × the median error {e_med:.4} µm"
+    );
 }
