@@ -162,7 +162,7 @@ struct Args {
     #[arg(long, default_value_t = 8192)]
     max_memory_mib: u64,
     /// Skip the expanded uncertainty of the heights (uncertainty.tiff, the ± of the
-    /// peaks, volumes, contact angles and Sa/Sq): two fewer solves. Angle fields have
+    /// peaks, volumes, contact angles and Sa/Sq): three fewer solves. Angle fields have
     /// none (no calibration).
     #[arg(long)]
     no_uncertainty: bool,
