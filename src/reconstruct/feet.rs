@@ -5,23 +5,26 @@
 //! uncertainty (GUM: a known systematic effect is corrected, and the correction's
 //! uncertainty stays in the budget).
 //!
-//! **Model.** The rim (ring 0) is the feature's pixels with a 4-neighbour in another
-//! region, ring r those with a 4-neighbour in ring r − 1; the rings' spacing along the
+//! **Model.** The rim (ring 0) is the feature's pixels with a 4-neighbour on the level
+//! background (not on another feature, nor on a plateau it encloses), ring r those with
+//! a 4-neighbour of the same feature in ring r − 1; the rings' spacing along the
 //! normal is max(|cos φ|, |sin φ|) pixels for a rim at angle φ to the pixel grid (one
 //! on a straight rim, 1/√2 on a diagonal one), read from the direction of θ's
 //! gradient at every rim pixel. Ring 0 is left out of the fit: its pixels straddle
 //! the dead zone's threshold and the flat. A quadratic α ≈ a + b·t + c·t²/2 (α the tan
 //! of the inclination, t inward) through the mean slopes of rings 1 … 4 gives, at the
-//! middle of its span, the shape κ = c·α/b². Every tail of the family
+//! middle of its span, the shape κ = c·α/α′² (α′ = b + c·t, both there). Every tail of
+//! the family
 //! α = a·(1 + t/(nL))ⁿ (n = 1 a linear fall, n → ∞ an exponential one, n < −1 a power
 //! law) has the same κ = (n − 1)/n everywhere and lies α²/(b·(2 − κ)) below any point
-//! of it, exactly; a Gaussian's tail lies within 3 % of that. Less the height the
+//! of it, exactly; a Gaussian's tail beyond 3σ from its centre lies within 3 % of that
+//! (6 % at 2.5σ). Less the height the
 //! quadratic gains from the rim to that point, it is the rim's height. Its standard
 //! uncertainty is the spread of the same estimate over [`SECTORS`] sectors of the rim
 //! (how much the foot under a pixel can differ from the feature's), with a
 //! [`MODEL_U_REL`] model term (the Gaussian's deviation, the spacing's reading, the
-//! extrapolation to the rim: within it on linear, exponential, Gaussian and
-//! trigonometric tails, simulated images included). The solver already put the rim
+//! extrapolation to the rim; the unit tests' linear, exponential and Gaussian tails
+//! come within 5 %, and the coverage bench checks the simulated scenes). The solver already put the rim
 //! pixels a step above their flat neighbours: the correction is the rim's height less
 //! their mean solved |h| (never below 0), which keeps the step from being counted
 //! twice. A rim the fit cannot read (too few rings, a slope that does not rise inward,
@@ -49,12 +52,13 @@ pub struct Foot {
 }
 
 /// One rim (a feature's, or a sector of it): the rings' Σ α and counts, the rim
-/// pixels' Σ |h|, the feature's area, and the rim pixels' Σ 1/spacing (rings per pixel
-/// along the normal) with their count.
+/// pixels' Σ |h| (µm) and its count, the feature's area, and the rim pixels'
+/// Σ 1/spacing (rings per pixel along the normal) with their count.
 #[derive(Debug, Clone, Copy, Default)]
 struct Rings {
     alpha: [f64; RINGS],
-    h_rim: f64,
+    h_rim_um: f64,
+    n_h: usize,
     n: [usize; RINGS],
     area_px: usize,
     inv_spacing: f64,
@@ -79,16 +83,16 @@ pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f6
             if a_rim >= 3.0 * a_d {
                 return Foot::default();
             }
-            let h_rim = r.h_rim / r.n[0] as f64;
+            let h_rim_um = r.h_rim_um / r.n_h.max(1) as f64;
             let cap_um = a_rim * (r.area_px as f64 / std::f64::consts::PI).sqrt() * px_um;
             let (foot_um, u_um) = match tail_um(r, px_um) {
-                Some(f) if f <= cap_um => {
+                Some(f) if f > 0.0 && f <= cap_um => {
                     (f, spread_um(&rims[1..], px_um, f).hypot(MODEL_U_REL * f))
                 }
                 _ => (0.5 * cap_um, 0.5 * cap_um / 3f64.sqrt()),
             };
             Foot {
-                correction_um: (foot_um - h_rim).max(0.0),
+                correction_um: (foot_um - h_rim_um).max(0.0),
                 u_um,
             }
         })
@@ -128,15 +132,17 @@ fn tail_um(r: &Rings, px_um: f64) -> Option<f64> {
 }
 
 /// The rim's height (pixels × slope) from the quadratic's (a, b, c/2): the family's
-/// α²/(b·(2 − κ)) at `tc`, less the quadratic's gain from the rim to `tc`.
-fn rim_height(p: &nalgebra::Vector3<f64>, tc: f64) -> Option<f64> {
+/// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`
+/// (None where the slope or its rise is not positive, κ ≥ 1.8, or anything is NaN).
+fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<f64> {
+    let tc = tc_px;
     let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
     let (alpha, slope) = (a + b * tc + c * tc * tc / 2.0, b + c * tc);
-    if alpha <= 0.0 || slope <= 0.0 {
+    if alpha.is_nan() || slope.is_nan() || alpha <= 0.0 || slope <= 0.0 {
         return None;
     }
     let kappa = c * alpha / (slope * slope);
-    if kappa >= 1.8 {
+    if kappa.is_nan() || kappa >= 1.8 {
         return None;
     }
     let gained = a * tc + b * tc * tc / 2.0 + c * tc.powi(3) / 6.0;
@@ -160,10 +166,10 @@ fn rings(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32]) -> Vec<[Rings; 
     let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
     let (t, h) = (theta_deg.data(), h_um.data());
     let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
-    // Ring 0: a 4-neighbour in another label; ring r: a 4-neighbour in ring r − 1.
+    // Ring 0: a 4-neighbour on the background; ring r: one in ring r − 1, same label.
     let mut ring = vec![u8::MAX; nx * ny];
     for k in 0..nx * ny {
-        if label[k] > 0 && neighbours4(k, nx, ny).any(|q| label[q] != label[k]) {
+        if label[k] > 0 && neighbours4(k, nx, ny).any(|q| label[q] == 0) {
             ring[k] = 0;
         }
     }
@@ -171,7 +177,7 @@ fn rings(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32]) -> Vec<[Rings; 
         for k in 0..nx * ny {
             if label[k] > 0
                 && ring[k] == u8::MAX
-                && neighbours4(k, nx, ny).any(|q| ring[q] == r - 1)
+                && neighbours4(k, nx, ny).any(|q| ring[q] == r - 1 && label[q] == label[k])
             {
                 ring[k] = r;
             }
@@ -210,7 +216,8 @@ fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], nx: usi
     r.alpha[ring] += (t[k] / 2.0).to_radians().tan();
     r.n[ring] += 1;
     if ring == 0 && h[k].is_finite() {
-        r.h_rim += h[k].abs();
+        r.h_rim_um += h[k].abs();
+        r.n_h += 1;
     }
     if ring == 0
         && let Some(inv) = inverse_spacing(t, k, nx, ny)
@@ -311,6 +318,7 @@ mod tests {
         let (_, tail) = tails().swap_remove(0);
         let (theta, h, label) = disk(&tail, 2.0);
         let f = feet(&theta, &h, &label, 0.12)[1];
+        assert!(f.correction_um > 0.0, "{f:?}");
         let step = 0.3 * f.correction_um;
         let stepped = h.map_par(|v| if *v > 0.0 { v + step } else { 0.0 });
         let g = feet(&theta, &stepped, &label, 0.12)[1];

@@ -395,8 +395,8 @@ impl ReconstructJob {
         });
         let h_rand = self.solve_heights(a, &pert.random_theta_deg, solver)?;
         let h_sys = self.solve_heights(a, &pert.systematic_theta_deg, solver)?;
-        // The solve's own truncation error: the same angles through a solver of
-        // another order (the defect correction of fmm2, or one more of it).
+        // The solve's own truncation error, bounded: the same angles through the
+        // defect correction of fmm2 (on noisy angles it also moves with the noise).
         let reference = if solver.name() == "fmm2dc1" {
             "fmm2dc2"
         } else {

@@ -25,10 +25,12 @@
 //! Independent noise adds in quadrature: the variance is Δs·∫ g² ds with g = sec²α·σ_α,
 //! the solve of f + Δs·g² (the bound for one path; the solver's averaging of
 //! neighbouring paths makes the real variance smaller). The solve itself has a
-//! truncation error (fmm2's grows along the path: a swing of
-//! surface at 256², 0.03 % of the height), estimated a posteriori as the difference from a solve of the
-//! same angles by a solver of another order (fmm2's defect correction). Three extra
-//! solves in all. u² = u_random² + u_systematic² + u_solve² + u_foot² + (u_rel·h)².
+//! truncation error that grows along the path (fmm2's: 0.003 µm on the paper's 11 µm
+//! surface at 256² with exact angles), estimated as the difference from a solve of the
+//! same angles by fmm2's defect correction (fmm2dc1; fmm2dc2 where fmm2dc1 is the
+//! solver): an upper bound on camera images, where the correction also moves with the
+//! noise. Three extra solves in all; a part that is not finite makes U NaN (unknown),
+//! never 0. u² = u_random² + u_systematic² + u_solve² + u_foot² + (u_rel·h)².
 
 use crate::grid::Grid;
 
@@ -240,7 +242,11 @@ pub fn expanded_um(
             let foot = foot_u.get(label[k] as usize).copied().unwrap_or(0.0);
             let solve = h_reference.data()[k] - v;
             let u2 = var + sys * sys + solve * solve + foot * foot + (pixel_u_rel * v).powi(2);
-            K * if u2.is_finite() { u2.sqrt() } else { 0.0 }
+            if u2.is_finite() {
+                K * u2.sqrt()
+            } else {
+                f64::NAN
+            }
         })
         .collect();
     Grid::from_vec(h.nx(), h.ny(), h.pixel_um(), data).expect("sized")
