@@ -304,6 +304,34 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     #[test]
+    fn a_part_that_is_not_finite_makes_u_unknown_not_zero() {
+        let g = |v: Vec<f64>| Grid::from_vec(3, 1, 1.0, v).unwrap();
+        let h = g(vec![0.0, 2.0, 3.0]);
+        let u = expanded_um(
+            &h,
+            &g(vec![0.0, 2.0 + 1e-6, 3.0 + 1e-6]),
+            &g(vec![0.0, 2.01, 3.01]),
+            &g(vec![0.0, f64::NAN, 3.002]),
+            &[0, 1, 1],
+            &[0.0, 0.001],
+            0.0,
+        );
+        assert_eq!(
+            u.data()[0],
+            0.0,
+            "the level background is h = 0 by definition"
+        );
+        assert!(u.data()[1].is_nan(), "{:?}", u.data());
+        // u² = 1e-6 + 0.01² + 0.002² + 0.001², k = 2.
+        let want = K * (1e-6f64 + 1e-4 + 4e-6 + 1e-6).sqrt();
+        assert!(
+            (u.data()[2] - want).abs() < 1e-9,
+            "{} vs {want}",
+            u.data()[2]
+        );
+    }
+
+    #[test]
     fn coverage_counts_feature_pixels_within_u() {
         let g = |v: Vec<f32>| Grid::from_vec(4, 1, 1.0, v).unwrap();
         let mut c = Coverage::default();
