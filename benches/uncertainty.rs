@@ -34,6 +34,7 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|");
     let mut missed = Vec::new();
+    std::fs::create_dir_all(&dir).unwrap();
     let calibs: Vec<String> = (1..=EXPOSURES.len())
         .map(|i| {
             let c = dir.join(format!("calib{i}"));
@@ -63,7 +64,6 @@ fn main() {
             )
             .unwrap();
             json["camera"] = serde_json::json!({ "exposure": exposure });
-            std::fs::create_dir_all(&dir).unwrap();
             let file = dir.join(format!("{scene}-{seed}.json"));
             std::fs::write(&file, json.to_string()).unwrap();
             let seed = seed.to_string();

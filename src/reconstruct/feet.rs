@@ -135,9 +135,8 @@ fn tail_um(r: &Rings, px_um: f64) -> Option<f64> {
 /// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`
 /// (None where the slope or its rise is not positive, κ ≥ 1.8, or anything is NaN).
 fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<f64> {
-    let tc = tc_px;
     let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
-    let (alpha, slope) = (a + b * tc + c * tc * tc / 2.0, b + c * tc);
+    let (alpha, slope) = (a + b * tc_px + c * tc_px * tc_px / 2.0, b + c * tc_px);
     if alpha.is_nan() || slope.is_nan() || alpha <= 0.0 || slope <= 0.0 {
         return None;
     }
@@ -145,7 +144,7 @@ fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<f64> {
     if kappa.is_nan() || kappa >= 1.8 {
         return None;
     }
-    let gained = a * tc + b * tc * tc / 2.0 + c * tc.powi(3) / 6.0;
+    let gained = a * tc_px + b * tc_px * tc_px / 2.0 + c * tc_px.powi(3) / 6.0;
     Some(alpha * alpha / (slope * (2.0 - kappa)) - gained)
 }
 
