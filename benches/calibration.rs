@@ -97,18 +97,24 @@ fn main() {
             r.max_deg,
             worst.theta_true_deg
         );
-        let mut bands = [(0.0f64, 0usize); 6];
+        // Per 1° band: the check's RMS error against the RMS of the band u_cal(θ) that
+        // fit.json claims (schema 3: the curve's own standard uncertainty).
+        let mut bands = [(0.0f64, 0.0f64, 0usize); 6];
         for s in &r.samples {
             let b = (s.theta_true_deg as usize).min(5);
             bands[b].0 += (s.theta_est_deg - s.theta_true_deg).powi(2);
-            bands[b].1 += 1;
+            bands[b].1 += fit.residuals.u_theta_deg(s.theta_true_deg).powi(2);
+            bands[b].2 += 1;
         }
-        for (b, (sum, n)) in bands.iter().enumerate() {
+        println!("| θ band | angles | check RMS | u_cal RMS (fit.json) | u_cal / check |");
+        println!("|---|---|---|---|---|");
+        for (b, (sum, u2, n)) in bands.iter().enumerate() {
             if *n > 0 {
+                let (e, u) = ((sum / *n as f64).sqrt(), (u2 / *n as f64).sqrt());
                 println!(
-                    "  θ in [{b}, {}): RMS {:.5}° over {n}",
+                    "| {b}–{}° | {n} | {e:.5}° | {u:.5}° | {:.2} |",
                     b + 1,
-                    (sum / *n as f64).sqrt()
+                    u / e
                 );
             }
         }
@@ -136,8 +142,10 @@ fn noisy_camera(dir: &std::path::Path) {
         .unwrap()
         .rows;
     println!("\n4x camera noise, 96x64 frame, sweep 0-3° by 0.01°:");
-    println!("| fit | samples per knot | held-out (CV) RMS | check RMS | check max |");
-    println!("|---|---|---|---|---|");
+    println!(
+        "| fit | samples per knot | held-out (CV) RMS | u_cal RMS (fit.json) | check RMS | check max |"
+    );
+    println!("|---|---|---|---|---|---|");
     for (name, smoothing) in [
         ("interpolant", Smoothing::Block(1)),
         ("cross-validated smoothing", Smoothing::CrossValidated),
@@ -157,8 +165,15 @@ fn noisy_camera(dir: &std::path::Path) {
             .filter(|a| *a > lo + 0.0051 && *a < hi - 0.0051)
             .collect();
         let r = verify_on_simulator(&fit, &alphas, 7, noisy.clone(), 96, 64).unwrap();
+        let u_cal = (r
+            .samples
+            .iter()
+            .map(|s| fit.residuals.u_theta_deg(s.theta_true_deg).powi(2))
+            .sum::<f64>()
+            / r.samples.len() as f64)
+            .sqrt();
         println!(
-            "| {name} | {} | {:.5}° | {:.5}° | {:.5}° |",
+            "| {name} | {} | {:.5}° | {u_cal:.5}° | {:.5}° | {:.5}° |",
             fit.curve.block.unwrap_or(1),
             fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN),
             r.rms_deg,

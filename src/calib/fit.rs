@@ -45,6 +45,10 @@ pub struct SampleResidual {
     pub residual_deg: f64,
     /// θ − fit(u) with the sample's fold left out of the fit (cross-validation), degrees.
     pub heldout_deg: f64,
+    /// θ − fit(u) with the run of [`crate::calib::smooth::WIDE_RUN`] samples around this
+    /// one left out (the wide cross-validation), degrees; NaN for a sample that is not
+    /// a run's middle.
+    pub heldout_wide_deg: f64,
     /// Local θ uncertainty from the hue noise, degrees.
     pub sigma_theta_deg: f64,
     /// In the fitted range (false: dead zone or outer plateau).
@@ -186,6 +190,11 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
                 } else {
                     f64::NAN
                 },
+                heldout_wide_deg: if live {
+                    fitted.heldout_wide_deg[i - a]
+                } else {
+                    f64::NAN
+                },
                 sigma_theta_deg: if live {
                     s.sigma_deg * curve.derivative(u)
                 } else {
@@ -268,7 +277,7 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
         },
     };
 
-    fit.residuals.band = crate::calib::band::heldout_band(&out);
+    fit.residuals.band = crate::calib::band::curve_band(&out, fitted.block);
     Ok(FitOutcome { fit, samples: out })
 }
 

@@ -1,10 +1,10 @@
-//! `fit.json`, the calibration consumed by `reconstruct`: schema version 2 (version 1,
-//! without the uncertainty band, still reads), and the
+//! `fit.json`, the calibration consumed by `reconstruct`: schema version 3 (versions 1
+//! and 2 still read), and the
 //! runtime [`Calibration`] built from it (a dense look-up table for speed).
 //!
 //! Schema (all angles in degrees):
 //! ```text
-//! format            "oneshot-brdf-fit"           version  2
+//! format            "oneshot-brdf-fit"           version  3
 //! hue               {definition, origin_deg, direction: "decreasing", wrap_period_deg: 360}
 //! curve             {kind: "pchip-fritsch-carlson", u_deg[], theta_deg[], sigma_theta_deg[]}
 //!                   θ (reflected-ray angle) against the hue descent u = origin − unwrapped hue;
@@ -14,7 +14,10 @@
 //!                   from 0 (the spot lies inside the central disk)
 //! residuals         {n, rms_deg, max_abs_deg, heldout_rms_deg, heldout_max_deg,
 //!                   hysteresis_deg, band[{theta_deg, u_deg}], repeatability_deg}: band is
-//!                   u_cal(θ), the held-out RMS per θ bin (version 2)
+//!                   u_cal(θ), the fitted curve's standard uncertainty per θ bin
+//!                   ([`crate::calib::band`], version 3); version 2 held the held-out
+//!                   RMS per bin there (larger: read as it is, conservatively); version 1
+//!                   has no band (the global held-out RMS stands in)
 //! noise             {hue_sigma_deg}: median standard error of one sample's hue
 //! system            the system definition the sweep was measured with
 //! camera            camera settings (free-form JSON)
@@ -29,10 +32,11 @@ use std::path::Path;
 /// The format tag.
 pub const FIT_FORMAT: &str = "oneshot-brdf-fit";
 /// The schema version this build reads and writes.
-pub const FIT_VERSION: u32 = 2;
+pub const FIT_VERSION: u32 = 3;
 
 /// The oldest schema version this build still reads (version 1 has no uncertainty
-/// band; it reads as the global held-out RMS).
+/// band; it reads as the global held-out RMS; version 2's band is the held-out RMS per
+/// bin, an upper bound of version 3's).
 pub const FIT_VERSION_OLDEST: u32 = 1;
 /// The hue definition's name, as recorded.
 pub const HUE_DEFINITION: &str = "HSV hexcone hue of linear camera RGB (palette crate), degrees";
@@ -107,8 +111,8 @@ pub struct Residuals {
     pub heldout_max_deg: Option<f64>,
     /// Mean θ difference between return and forward passes, when measured.
     pub hysteresis_deg: Option<f64>,
-    /// The held-out residuals' RMS per θ bin: the calibration's uncertainty band
-    /// u_cal(θ) (schema 2; empty in version-1 files).
+    /// The calibration's uncertainty band u_cal(θ): the curve's standard uncertainty
+    /// per θ bin (schema 3; the held-out RMS per bin in schema 2; empty in version 1).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub band: Vec<BandPoint>,
     /// Pooled θ standard deviation between repeated frames of one angle, degrees
@@ -122,7 +126,7 @@ pub struct Residuals {
 pub struct BandPoint {
     /// Mean θ of the bin, degrees.
     pub theta_deg: f64,
-    /// RMS held-out residual in the bin, degrees.
+    /// The curve's standard uncertainty in the bin, degrees.
     pub u_deg: f64,
 }
 
@@ -146,6 +150,19 @@ impl Residuals {
                     p.u_deg + t * (q.u_deg - p.u_deg)
                 }
             }
+        };
+        band.hypot(self.repeatability_deg.unwrap_or(0.0))
+    }
+
+    /// One standard uncertainty of θ for the whole range (degrees), for what has no
+    /// single θ (a contact angle's budget, the report): the band's RMS with the
+    /// repeatability; the global held-out RMS (or the in-fit RMS) without a band.
+    pub fn u_theta_global_deg(&self) -> f64 {
+        let band = if self.band.is_empty() {
+            self.heldout_rms_deg.unwrap_or(self.rms_deg)
+        } else {
+            let n = self.band.len() as f64;
+            (self.band.iter().map(|b| b.u_deg * b.u_deg).sum::<f64>() / n).sqrt()
         };
         band.hypot(self.repeatability_deg.unwrap_or(0.0))
     }
@@ -496,6 +513,14 @@ mod tests {
         assert!((back.residuals.u_theta_deg(2.0) - 0.002).abs() < 1e-12);
         assert_eq!(back.residuals.u_theta_deg(0.2), 0.001);
         assert_eq!(back.residuals.u_theta_deg(9.0), 0.003);
+        assert!((back.residuals.u_theta_global_deg() - 5e-6f64.sqrt()).abs() < 1e-12);
+        // Version 2 reads too (its band is the held-out RMS per bin).
+        let mut v = serde_json::to_value(&f).unwrap();
+        v["version"] = 2.into();
+        assert_eq!(
+            load_text(&v.to_string()).unwrap().residuals.band,
+            f.residuals.band
+        );
     }
 
     #[test]
@@ -515,9 +540,9 @@ mod tests {
     #[test]
     fn unknown_versions_and_non_monotone_tables_are_refused() {
         let mut v = serde_json::to_value(sample()).unwrap();
-        v["version"] = 3.into();
+        v["version"] = 4.into();
         let e = load_text(&v.to_string()).unwrap_err().to_string();
-        assert!(e.contains("schema version 3"), "{e}");
+        assert!(e.contains("schema version 4"), "{e}");
         let mut f = sample();
         f.curve.theta_deg[2] = 0.15;
         let e = load_text(&serde_json::to_string(&f).unwrap())

@@ -247,6 +247,7 @@ fn write_outputs(out: &FitOutcome, fit_path: &Path) -> Result<Vec<PathBuf>, JobE
         "heldout_residual_deg",
         "sigma_theta_deg",
         "live",
+        "heldout_wide_residual_deg",
     ])
     .map_err(csv_err)?;
     for s in &out.samples {
@@ -257,6 +258,7 @@ fn write_outputs(out: &FitOutcome, fit_path: &Path) -> Result<Vec<PathBuf>, JobE
             format!("{:.6e}", s.heldout_deg),
             format!("{:.6e}", s.sigma_theta_deg),
             s.live.to_string(),
+            format!("{:.6e}", s.heldout_wide_deg),
         ])
         .map_err(csv_err)?;
     }

@@ -13,6 +13,10 @@
 //!    *measured* u; the block with the lowest held-out RMS wins (the smaller on a tie).
 //!    The held-out residuals of the chosen block are reported: an honest check of the
 //!    calibration that can fail.
+//! 4. For the curve's own error (the band of [`crate::calib::band`]) the chosen block is
+//!    cross-validated once more with runs of [`WIDE_RUN`] consecutive samples held out,
+//!    the run's middle sample predicted: a gap twice as wide as step 3's, so the two
+//!    tell how fast the error falls with the sample spacing.
 //!
 //! Units: θ and u in degrees.
 
@@ -21,6 +25,10 @@ use crate::calib::pchip::MonotoneCubic;
 
 /// Folds of the cross-validation.
 pub const FOLDS: usize = 5;
+
+/// Consecutive samples held out together by the wide cross-validation (odd: the
+/// middle one is predicted, at the centre of a gap of `WIDE_RUN + 1` sample spacings).
+pub const WIDE_RUN: usize = 3;
 
 /// Block sizes tried (samples per knot).
 pub const BLOCKS: [usize; 7] = [1, 2, 3, 4, 6, 8, 12];
@@ -51,6 +59,9 @@ pub struct Smoothed {
     pub block: usize,
     /// Held-out residuals θ − fit(u) per sample (cross-validation of this block).
     pub heldout_deg: Vec<f64>,
+    /// The wide cross-validation's residuals (step 4 of the module doc): the middle
+    /// sample of each held-out run, NaN for the others.
+    pub heldout_wide_deg: Vec<f64>,
 }
 
 /// Knots of the isotonic fit of the samples `keep` selects, in blocks of `block`.
@@ -85,19 +96,22 @@ fn knots(s: &Samples, keep: &[usize], block: usize) -> (Vec<f64>, Vec<f64>) {
     (ku, kt)
 }
 
-/// The held-out residuals of `block` by K-fold cross-validation; NaN where a fold's
-/// curve cannot predict (outside its range or degenerate).
-fn cross_validate(s: &Samples, block: usize) -> Vec<f64> {
+/// The held-out residuals of `block` by K-fold cross-validation, the samples held out
+/// in runs of `run` consecutive ones (fold of sample i: (i / run) mod K), each run's
+/// middle sample predicted (every sample when `run` is 1); NaN for the others and
+/// where a fold's curve cannot predict (outside its range or degenerate).
+fn cross_validate(s: &Samples, block: usize, run: usize) -> Vec<f64> {
     let n = s.theta_deg.len();
     let mut out = vec![f64::NAN; n];
     for fold in 0..FOLDS {
-        let keep: Vec<usize> = (0..n).filter(|i| i % FOLDS != fold).collect();
+        let keep: Vec<usize> = (0..n).filter(|i| (i / run) % FOLDS != fold).collect();
         let (ku, kt) = knots(s, &keep, block);
         let Ok(curve) = MonotoneCubic::new(ku.clone(), kt) else {
             continue;
         };
         let (lo, hi) = (ku[0], *ku.last().expect("knots"));
-        for i in (0..n).filter(|i| i % FOLDS == fold) {
+        let predicted = |i: &usize| (i / run) % FOLDS == fold && i % run == run / 2;
+        for i in (0..n).filter(predicted) {
             let u = s.u_deg[i];
             if (lo..=hi).contains(&u) {
                 out[i] = s.theta_deg[i] - curve.eval(u);
@@ -136,7 +150,7 @@ pub fn smooth_fit(
     };
     let mut best: Option<(f64, usize, Vec<f64>)> = None;
     for b in candidates {
-        let cv = cross_validate(s, b);
+        let cv = cross_validate(s, b, 1);
         let e = rms(&cv);
         if best
             .as_ref()
@@ -155,6 +169,7 @@ pub fn smooth_fit(
         theta_deg: kt,
         block,
         heldout_deg,
+        heldout_wide_deg: cross_validate(s, block, WIDE_RUN),
     })
 }
 

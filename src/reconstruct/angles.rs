@@ -172,7 +172,8 @@ pub(crate) struct AngleInput {
 /// What a calibration says about the θ it gives.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationU {
-    /// Standard uncertainty of θ, degrees: the fit's held-out RMS error.
+    /// Standard uncertainty of θ over the whole range, degrees
+    /// ([`crate::calib::fitfile::Residuals::u_theta_global_deg`]).
     pub theta_u_deg: f64,
     /// The fit's residual statistics, with its band u_cal(θ)
     /// ([`crate::calib::fitfile::Residuals::u_theta_deg`]).
@@ -409,10 +410,7 @@ fn image_angles(
         invalid_px,
         over_range: over,
         calibration_u: Some(CalibrationU {
-            theta_u_deg: fit
-                .residuals
-                .heldout_rms_deg
-                .unwrap_or(fit.residuals.rms_deg),
+            theta_u_deg: fit.residuals.u_theta_global_deg(),
             dead_zone_theta_deg: fit.dead_zone.theta_max_deg,
             residuals: fit.residuals.clone(),
         }),

@@ -8,9 +8,10 @@
 //!   blind to planes; σ²(p) is 9/8 of the mean r² over a (2·[`NOISE_RADIUS_PX`] + 1)²
 //!   window of pixels whose 3×3 neighbourhood lies inside a feature above the dead
 //!   zone (a feature's median where a window has none).
-//! * *calibration*: the calibration's band u_cal(θ), the held-out (cross-validated)
-//!   RMS θ error per θ bin with the repeatability (`fit.json` residuals; the global
-//!   held-out RMS for a version-1 file).
+//! * *calibration*: the calibration's band u_cal(θ), the fitted curve's standard
+//!   uncertainty per θ bin ([`crate::calib::band`]) with the repeatability (`fit.json`
+//!   residuals; the held-out RMS per bin in a version-2 file, the global held-out RMS
+//!   in a version-1 file).
 //! * *dead zone*: slopes under the dead zone θ_d read as flat, a one-sided error of at
 //!   most tan(θ_d/2) per unit length, taken as uniform (u = bound/√3), on a feature's
 //!   pixels that read flat. Outside a feature's rim the reference plane swallows its
