@@ -127,6 +127,70 @@ fn slopes_beyond_the_range_give_a_flagged_lower_bound() {
     );
 }
 
+/// A Gaussian bump 4 µm high, σ = 50 µm, at 4.7 µm pixels: its slopes stay inside the
+/// calibrated range, but around its apex the hue turns by more than half a turn from
+/// one pixel to the next, too fast to unwrap. Its peak read 4.30 µm for 3.99 µm,
+/// ± 0.01, with exit 0 and no warning; now the feature is flagged, its uncertainty is
+/// unknown (NaN in uncertainty.tiff, no peak_u_um) and a limit cannot pass it. The
+/// same bump four times wider is not flagged.
+#[test]
+fn a_hue_that_turns_too_fast_to_unwrap_is_flagged() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, sigma_um, height_um, aliased) in
+        [("sharp", 50.0, 4.0, true), ("wide", 200.0, 9.0, false)]
+    {
+        let json = format!(
+            r#"{{"width_px": 240, "height_px": 240, "seed": 5, "features": [{{"type": "gaussian", "height_um": {height_um}, "sigma_um": {sigma_um}, "center_um": [0.0, 0.0]}}]}}"#
+        );
+        let sim = dir.path().join(format!("sim-{name}"));
+        simulate(
+            &scene(dir.path(), &format!("{name}.json"), &json),
+            &sim,
+            &[],
+        );
+        let out = dir.path().join(format!("out-{name}"));
+        let e = ok(&reconstruct_image(
+            &sim.join("image.png"),
+            &out,
+            &["--outputs", "height,uncertainty"],
+        ));
+        let s = summary(&out);
+        let f = &s["features"][0];
+        let u = read_f32_tiff(&out.join("uncertainty.tiff")).unwrap();
+        let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+        let on_feature = |k: usize| h.data()[k].is_finite() && h.data()[k].abs() > 0.5;
+        let u_known = (0..u.data().len())
+            .filter(|&k| on_feature(k) && u.data()[k].is_finite())
+            .count();
+        assert_eq!(
+            f["aliased_px"].as_u64().unwrap() > 0,
+            aliased,
+            "{name}: {e}"
+        );
+        assert_eq!(e.contains("too fast to unwrap"), aliased, "{name}: {e}");
+        assert_eq!(f.get("peak_u_um").is_none(), aliased, "{name}");
+        assert_eq!(
+            u_known == 0,
+            aliased,
+            "{name}: {u_known} pixels with a known U"
+        );
+        assert_eq!(s["iso_u"].is_null(), aliased, "{name}");
+        if aliased {
+            assert_eq!(s["status"], "warning");
+        } else {
+            // The control is right within its U.
+            let truth: Value =
+                serde_json::from_slice(&std::fs::read(sim.join("truth.json")).unwrap()).unwrap();
+            let t = truth["report"]["max_abs_height_um"].as_f64().unwrap();
+            let (p, pu) = (
+                f["peak_height_um"].as_f64().unwrap(),
+                f["peak_u_um"].as_f64().unwrap(),
+            );
+            assert!((p - t).abs() <= pu, "{name}: {p} ± {pu} vs {t}");
+        }
+    }
+}
+
 /// The pixel size travels with the image: simulate records it (PNG pHYs, TIFF
 /// resolution), reconstruct reads it and says where it came from; an image without one
 /// gets the calibration's with a warning. Clean input carries no flag.

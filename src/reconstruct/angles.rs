@@ -164,6 +164,9 @@ pub(crate) struct AngleInput {
     pub invalid_px: BTreeMap<String, usize>,
     /// Over-range pixels (images only) and θ to solve them at.
     pub over_range: Option<(Vec<bool>, f64)>,
+    /// Pixels where the hue changes too fast to unwrap (images only; ascending
+    /// indices, [`crate::reconstruct::huemap::ALIAS_STEP_DEG`]).
+    pub aliased_px: Vec<usize>,
     /// The calibration's standard uncertainty of θ and its dead zone, degrees (images
     /// only).
     pub calibration_u: Option<CalibrationU>,
@@ -345,6 +348,7 @@ impl AngleOptions<'_> {
             pixel_source,
             invalid_px,
             over_range: None,
+            aliased_px: Vec::new(),
             calibration_u: None,
         }
     }
@@ -409,6 +413,7 @@ fn image_angles(
         pixel_source,
         invalid_px,
         over_range: over,
+        aliased_px: am.aliased_px,
         calibration_u: Some(CalibrationU {
             theta_u_deg: fit.residuals.u_theta_global_deg(),
             dead_zone_theta_deg: fit.dead_zone.theta_max_deg,

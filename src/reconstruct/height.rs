@@ -74,6 +74,11 @@ pub struct FeatureSummary {
     /// The peak and volume are lower bounds (slopes beyond the range were solved at the
     /// top of the range).
     pub peak_is_lower_bound: bool,
+    /// Pixels of the feature where the hue changes too fast between neighbours to be
+    /// unwrapped for sure ([`crate::reconstruct::huemap::ALIAS_STEP_DEG`]); where any,
+    /// its θ and heights may be off by whole hue turns and its uncertainty is unknown
+    /// (filled in by the job).
+    pub aliased_px: usize,
     /// Places inside the feature where the slope vanishes and the surface may turn
     /// (pits, saddles, flats, second summits) that no pin decides.
     pub ambiguous_regions: usize,
@@ -577,6 +582,7 @@ fn solve_feature(
         invalid_px: filled_px,
         over_range_px: 0,
         peak_is_lower_bound: false,
+        aliased_px: 0,
         ambiguous_regions: unsure.regions,
         ambiguous_area_px: unsure_px.len(),
         pinned_px: pinned.iter().filter(|b| **b).count(),

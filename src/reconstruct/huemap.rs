@@ -12,6 +12,13 @@
 //! several hue turns up, whose hue tells nothing about the rim's branch). The
 //! unwrapped u maps to θ through the calibration's dense table; u within the dead-zone
 //! tolerance maps to θ = 0 (flat), u beyond the calibrated range is masked.
+//!
+//! Unwrapping needs the hue to change by less than half a turn between neighbouring
+//! pixels (Nyquist): where the surface curves faster than the pixel size samples, the
+//! nearest branch is the wrong one, by whole turns (1.09° of θ on the paper's filter).
+//! Pixels whose unwrapped u differs from a 4-neighbour's by more than
+//! [`ALIAS_STEP_DEG`], both outside the dead zone, are listed as *aliased*: their θ
+//! and every height whose path crosses them may be off by whole turns.
 
 use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
@@ -74,6 +81,37 @@ pub struct AngleMap {
     pub theta_deg: Grid<f64>,
     /// Reason per pixel.
     pub invalid: Grid<Invalid>,
+    /// Indices of the aliased pixels (see the module doc), ascending; usually none.
+    pub aliased_px: Vec<usize>,
+}
+
+/// The largest step of the unwrapped hue descent between 4-neighbours outside the dead
+/// zone that the unwrapping can resolve, degrees: half a turn (Nyquist). A larger step
+/// means that one of the two pixels is not on the branch nearest the other's: the hue
+/// changes too fast for the pixel size, or a branch is wrong. (A surface just past the
+/// limit everywhere can alias consistently, every step read as a little under half a
+/// turn the other way; one image cannot tell that from a true step.)
+pub const ALIAS_STEP_DEG: f64 = 180.0;
+
+/// The aliased pixels of the boxes (see the module doc): u finite, past the dead-zone
+/// tolerance and readable on both sides of a step larger than [`ALIAS_STEP_DEG`].
+fn aliased(u: &[f32], reason: &[Invalid], tol: f32, boxes: &[[usize; 4]], nx: usize) -> Vec<usize> {
+    let live = |k: usize| reason[k] == Invalid::None && u[k] >= tol;
+    let mut out = Vec::new();
+    for b in boxes {
+        for k in box_pixels(*b, nx) {
+            let (x, y) = (k % nx, k / nx);
+            let steps = [(x < b[2]).then(|| k + 1), (y < b[3]).then(|| k + nx)];
+            for q in steps.into_iter().flatten() {
+                if live(k) && live(q) && ((u[k] - u[q]).abs() as f64) > ALIAS_STEP_DEG {
+                    out.extend([k, q]);
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
 }
 
 /// The per-pixel part of the hue map: thresholds, the calibration's hue origin and the
@@ -329,6 +367,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         grow(&mut u);
     }
     lap(&mut t, "unwrapping");
+    let aliased_px = aliased(&u, &reason, tol, &boxes, nx);
     let (_, u_max) = cal.u_range_deg();
     // θ per pixel; the reason is updated in place (unreached, out of range). θ starts
     // as untouched zero pages: the readable background outside every box (most of a
@@ -369,6 +408,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     AngleMap {
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
         invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),
+        aliased_px,
     }
 }
 
@@ -690,5 +730,34 @@ mod tests {
         for (a, b) in once.iter().zip(&grouped) {
             assert!(a.to_bits() == b.to_bits(), "{a} vs {b}");
         }
+    }
+
+    /// A ramp of u rising 170° per pixel is sampled; one rising 190° is not, and a
+    /// step into or out of the dead zone (a contact line) or onto an unreadable pixel
+    /// does not count.
+    #[test]
+    fn steps_past_half_a_turn_are_aliased() {
+        let (nx, ny) = (12, 3);
+        let boxes = [[0, 0, nx - 1, ny - 1]];
+        let ramp = |step: f32| -> Vec<f32> {
+            (0..nx * ny)
+                .map(|k| 10.0 + step * (k % nx) as f32)
+                .collect()
+        };
+        let ok = vec![Invalid::None; nx * ny];
+        assert!(aliased(&ramp(170.0), &ok, 5.0, &boxes, nx).is_empty());
+        assert_eq!(aliased(&ramp(190.0), &ok, 5.0, &boxes, nx).len(), nx * ny);
+        let mut u = ramp(10.0);
+        u[5] = 2.0; // dead zone (below the tolerance)
+        u[6] = 400.0;
+        u[nx + 6] = 400.0;
+        let mut reason = ok.clone();
+        reason[nx + 7] = Invalid::Dark;
+        u[nx + 7] = 900.0;
+        // Pixel 6 (400) next to the dead zone (not counted), to 80 on its right and to
+        // 400 below (none); below that, 400 between 60 and 70: both counted; the dark
+        // pixel's steps are not.
+        let expected = vec![6, 7, nx + 5, nx + 6, 2 * nx + 6];
+        assert_eq!(aliased(&u, &reason, 5.0, &boxes, nx), expected);
     }
 }

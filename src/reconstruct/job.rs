@@ -230,6 +230,11 @@ impl ReconstructJob {
             }
         }
         let n_invalid: usize = a.invalid_px.values().sum();
+        // Unknown where a feature's U is (aliased hue): never the U of the others.
+        let iso_u = unc
+            .as_ref()
+            .filter(|_| features.iter().all(|f| f.aliased_px == 0))
+            .map(|(u, _)| IsoU::of(u));
         let report = ReconstructReport {
             input: a.input.clone(),
             status: if warnings.is_empty() {
@@ -244,7 +249,7 @@ impl ReconstructJob {
             timings: t,
             features,
             iso,
-            iso_u: unc.as_ref().map(|(u, _)| IsoU::of(u)),
+            iso_u,
             uncertainty: unc.as_ref().map(|(_, b)| *b),
             max_inclination_deg: max_finite(&alpha_deg),
             invalid_share: n_invalid as f64 / (nx * ny) as f64,
@@ -316,6 +321,7 @@ impl ReconstructJob {
         feature_flags(&mut features, &r.label, a, &mut h, warnings);
         if let Some((u_um, budget)) = &mut u {
             feature_uncertainty(&mut features, &r.label, budget, u_um);
+            unknown_where_aliased(&mut features, &r.label, u_um);
         }
         Ok((features, h, r.ambiguous, u))
     }
@@ -574,6 +580,29 @@ fn feature_uncertainty(
     }
 }
 
+/// A feature with aliased pixels has no known uncertainty: NaN U on its pixels, and
+/// no U of its peak, volume or contact angle.
+fn unknown_where_aliased(features: &mut [FeatureSummary], label: &[u32], u_um: &mut Grid<f64>) {
+    let bad: Vec<usize> = features
+        .iter()
+        .filter(|f| f.aliased_px > 0)
+        .map(|f| f.label)
+        .collect();
+    if bad.is_empty() {
+        return;
+    }
+    for (x, &l) in u_um.data_mut().iter_mut().zip(label) {
+        if bad.contains(&(l as usize)) {
+            *x = f64::NAN;
+        }
+    }
+    for f in features.iter_mut().filter(|f| f.aliased_px > 0) {
+        f.peak_u_um = None;
+        f.volume_u_um3 = None;
+        f.contact_angle_u_deg = None;
+    }
+}
+
 /// The largest finite value of a field (0 when none).
 fn max_finite(g: &Grid<f64>) -> f64 {
     g.data()
@@ -666,10 +695,29 @@ fn feature_flags(
             }
         }
     }
-    for (f, &(area, invalid, over_n)) in features.iter_mut().zip(&counts) {
+    let mut aliased = vec![0usize; features.len()];
+    for &k in &a.aliased_px {
+        if let Some(c) = (label[k] as usize)
+            .checked_sub(1)
+            .and_then(|l| aliased.get_mut(l))
+        {
+            *c += 1;
+        }
+    }
+    for ((f, &(area, invalid, over_n)), &alias_n) in features.iter_mut().zip(&counts).zip(&aliased)
+    {
         f.invalid_px = invalid;
         f.over_range_px = over_n;
         f.peak_is_lower_bound = over_n > 0;
+        f.aliased_px = alias_n;
+        if alias_n > 0 {
+            warnings.push(format!(
+                "feature {}: on {alias_n} of its {area} pixels the hue changes by more than {:.0}° between neighbouring pixels, too fast to unwrap for sure (the surface curves faster than {} µm pixels sample): its θ and heights may be off by whole hue turns, and their uncertainty is unknown (NaN in uncertainty.tiff); image it at a finer pixel size",
+                f.label,
+                crate::reconstruct::huemap::ALIAS_STEP_DEG,
+                a.theta_deg.pixel_um()
+            ));
+        }
         if f.touches_frame {
             warnings.push(format!(
                 "feature {} (box {:?} px) touches the frame border: its heights are relative to the level reference seen in the frame, and the part beyond the frame is unknown",

@@ -97,6 +97,21 @@ fn features_are_matched_to_classes_by_footprint() {
 }
 
 #[test]
+fn an_aliased_feature_cannot_pass() {
+    let mut rec = two_bumps();
+    rec.report.features[1].aliased_px = 3;
+    let v = Limits::parse("[feature]\npeak_height_um = { max = 60.0 }\n")
+        .unwrap()
+        .judge(&rec.report);
+    assert_eq!(v.features[0].result, Outcome::Pass);
+    assert_ne!(v.features[1].result, Outcome::Pass);
+    assert!(
+        v.features[1].failed[0].contains("cannot be judged"),
+        "{v:?}"
+    );
+}
+
+#[test]
 fn a_lower_bound_peak_cannot_pass_a_maximum() {
     let mut rec = two_bumps();
     rec.report.features[1].peak_is_lower_bound = true;

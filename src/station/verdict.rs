@@ -37,7 +37,12 @@ fn feature_breaches(f: &FeatureSummary, lim: &FeatureLimits) -> Vec<String> {
     ];
     for (key, range, v, bounded_below) in values {
         let Some(r) = range else { continue };
-        if let Some(why) = r.breach(key, v) {
+        if f.aliased_px > 0 {
+            failed.push(format!(
+                "{key} = {v:.4} cannot be judged: the hue changes too fast to unwrap on {} of the feature's pixels, so it may be off by whole hue turns",
+                f.aliased_px
+            ));
+        } else if let Some(why) = r.breach(key, v) {
             failed.push(why);
         } else if bounded_below && f.peak_is_lower_bound && r.max.is_some() {
             failed.push(format!(

@@ -111,6 +111,9 @@ pub(super) fn print_report(r: &oneshot_brdf::reconstruct::job::ReconstructReport
             if f.touches_frame {
                 flags.push("touches frame");
             }
+            if f.aliased_px > 0 {
+                flags.push("hue aliased");
+            }
             if f.contact_line.is_some() {
                 flags.push("contact line fitted");
             }

@@ -133,6 +133,9 @@ pub fn features(r: &Value) -> String {
         if f["touches_frame"].as_bool() == Some(true) {
             flags.push("touches the frame".into());
         }
+        if f["aliased_px"].as_u64().is_some_and(|n| n > 0) {
+            flags.push("hue aliased: may be off by whole hue turns".into());
+        }
         flags.extend(v.map(|v| strings(v.get("failed"))).unwrap_or_default());
         let _ = write!(
             o,
