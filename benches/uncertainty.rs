@@ -94,6 +94,10 @@ fn main() {
                 let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
                 let t = truth.get(x, y).abs() as f64;
                 peaks += 1;
+                assert_eq!(
+                    f["aliased_px"], 0,
+                    "{scene} seed {seed}: reads as aliased (no U): {f}"
+                );
                 let (p, pu) = (
                     f["peak_height_um"].as_f64().unwrap(),
                     f["peak_u_um"].as_f64().unwrap(),

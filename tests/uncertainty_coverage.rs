@@ -71,6 +71,10 @@ fn coverage_of(scene: &str, extra: &[&str]) {
         for f in summary["features"].as_array().unwrap() {
             let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
             let t = truth.get(x, y).abs() as f64;
+            assert_eq!(
+                f["aliased_px"], 0,
+                "{scene} seed {seed}: a shipped scene reads as aliased (no U): {f}"
+            );
             let (peak, pu) = (
                 f["peak_height_um"].as_f64().unwrap(),
                 f["peak_u_um"].as_f64().unwrap(),

@@ -153,7 +153,7 @@ impl Calibration {
     }
 
     /// Per sweep sample (from `fit_sweep` only; empty after `load`): theta_deg, u_deg,
-    /// residual_deg, heldout_deg, sigma_theta_deg, live.
+    /// residual_deg, heldout_deg, heldout_wide_deg, sigma_theta_deg, live.
     #[getter]
     fn samples<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         json_to_py(py, &serde_json::to_value(&self.samples).unwrap_or_default())

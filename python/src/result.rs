@@ -119,7 +119,8 @@ impl Reconstruction {
     }
 
     /// Expanded uncertainty U (k = 2) of every height, µm, `(H, W)` float64, NaN where
-    /// invalid; None when not computed (angle fields, `uncertainty=False`).
+    /// invalid and on features whose hue was too fast to unwrap (`aliased_px`); None
+    /// when not computed (angle fields, `uncertainty=False`).
     #[getter]
     fn height_u_um(&self, py: Python<'_>) -> Option<Py<PyArray2<f64>>> {
         self.height_u.as_ref().map(|h| h.clone_ref(py))

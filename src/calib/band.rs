@@ -14,7 +14,10 @@
 //!   as a ring's edge: on the simulator the wide and narrow gaps fall as p ≈ 2 while the
 //!   check on tilts between the sweep's angles falls as p ≈ 1.4; taken at the gap's
 //!   centre, where it is largest), and
-//!   u_cal² = e_Δ² + mean(σ_θ²)/block (the noise the knots keep). Schema-2 files hold
+//!   u_cal² = e_Δ² + mean(σ_θ²)/block (the noise the knots keep, partly counted in e₂
+//!   already: conservative). The fall is a spacing law for one sample per knot only:
+//!   with blocks of several samples both cross-validations keep block means of 4/5 of
+//!   the samples, so there e_Δ = e₂. Schema-2 files hold
 //!   the held-out RMS per bin, larger than this: they still read, conservatively.
 //!   [`crate::calib::fitfile::Residuals::u_theta_deg`] interpolates the band.
 //! * [`repeatability_deg`]: the pooled standard deviation of θ between the repeats of
@@ -53,9 +56,10 @@ pub fn curve_band(samples: &[SampleResidual], block: usize) -> Vec<BandPoint> {
             let excess = |r2: Option<f64>| r2.map(|r2| (r2 - noise2).max(0.0).sqrt());
             let e2 = excess(mean(&|s| s.heldout_deg.powi(2))).unwrap_or(0.0);
             let e4 = excess(mean(&|s| s.heldout_wide_deg.powi(2)));
-            // At least first order, all the Fritsch–Carlson cubic keeps at a kink.
+            // At least first order, all the Fritsch–Carlson cubic keeps at a kink; none
+            // with blocks of several samples, whose knots the gaps do not space out.
             let fall = match e4 {
-                Some(e4) if e4 > e2 => (e2 / e4).max(0.5),
+                Some(e4) if e4 > e2 && block <= 1 => (e2 / e4).max(0.5),
                 _ => 1.0,
             };
             BandPoint {
@@ -146,7 +150,7 @@ mod tests {
     /// a wide error no larger than the narrow one is never extrapolated down.
     #[test]
     fn noise_is_not_counted_as_curve_error_and_flat_errors_stay() {
-        let sigma = 0.0;
+        let sigma = 0.002;
         let noisy: Vec<SampleResidual> = (0..160)
             .map(|i| {
                 let r = if i % 2 == 0 { sigma } else { -sigma };

@@ -136,7 +136,7 @@ impl Residuals {
     /// repeatability; the global held-out RMS (or the in-fit RMS) without a band.
     pub fn u_theta_deg(&self, theta_deg: f64) -> f64 {
         let band = match self.band.as_slice() {
-            [] => self.heldout_rms_deg.unwrap_or(self.rms_deg),
+            [] => self.no_band_deg(),
             [only] => only.u_deg,
             b => {
                 let i = b.partition_point(|p| p.theta_deg < theta_deg);
@@ -151,7 +151,7 @@ impl Residuals {
                 }
             }
         };
-        band.hypot(self.repeatability_deg.unwrap_or(0.0))
+        self.with_repeatability(band)
     }
 
     /// One standard uncertainty of θ for the whole range (degrees), for what has no
@@ -159,12 +159,21 @@ impl Residuals {
     /// repeatability; the global held-out RMS (or the in-fit RMS) without a band.
     pub fn u_theta_global_deg(&self) -> f64 {
         let band = if self.band.is_empty() {
-            self.heldout_rms_deg.unwrap_or(self.rms_deg)
+            self.no_band_deg()
         } else {
             let n = self.band.len() as f64;
             (self.band.iter().map(|b| b.u_deg * b.u_deg).sum::<f64>() / n).sqrt()
         };
-        band.hypot(self.repeatability_deg.unwrap_or(0.0))
+        self.with_repeatability(band)
+    }
+
+    /// What stands in for a band a file does not have (version 1).
+    fn no_band_deg(&self) -> f64 {
+        self.heldout_rms_deg.unwrap_or(self.rms_deg)
+    }
+
+    fn with_repeatability(&self, band_deg: f64) -> f64 {
+        band_deg.hypot(self.repeatability_deg.unwrap_or(0.0))
     }
 }
 

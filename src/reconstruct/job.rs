@@ -133,7 +133,8 @@ pub struct ReconstructReport {
     pub features: Vec<FeatureSummary>,
     /// ISO 25178-2 height parameters of the whole field (after plane levelling).
     pub iso: Option<crate::metrology::iso::IsoHeight>,
-    /// Expanded uncertainties (k = 2) of the field's Sa and Sq.
+    /// Expanded uncertainties (k = 2) of the field's Sa and Sq; absent when not computed
+    /// or when a feature's uncertainty is unknown (`aliased_px`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub iso_u: Option<IsoU>,
     /// The uncertainty model's inputs as measured on this image.
@@ -167,8 +168,8 @@ pub struct Reconstruction {
     pub alpha_deg: Grid<f64>,
     /// Height, µm (NaN invalid); `None` when only the inclination was asked.
     pub height_um: Option<Grid<f64>>,
-    /// Expanded uncertainty (k = 2) of every height, µm (NaN invalid); `None` when not
-    /// computed.
+    /// Expanded uncertainty (k = 2) of every height, µm (NaN invalid and on features
+    /// with `aliased_px`); `None` when not computed.
     pub height_u_um: Option<Grid<f64>>,
     /// Frame indices (row-major) of the pixels whose height one image cannot decide.
     pub ambiguous: Vec<usize>,
@@ -580,19 +581,47 @@ fn feature_uncertainty(
     }
 }
 
+/// Each feature's aliased pixels (in `features`' order), with a warning for every
+/// feature that has any.
+fn aliased_counts(
+    features: &[FeatureSummary],
+    label: &[u32],
+    a: &AngleInput,
+    warnings: &mut Vec<String>,
+) -> Vec<usize> {
+    let mut n = vec![0usize; features.len()];
+    for &k in &a.aliased_px {
+        if let Some(c) = (label[k] as usize)
+            .checked_sub(1)
+            .and_then(|l| n.get_mut(l))
+        {
+            *c += 1;
+        }
+    }
+    for (f, &c) in features.iter().zip(&n).filter(|(_, c)| **c > 0) {
+        warnings.push(format!(
+            "feature {}: on {c} of its pixels the hue changes by more than {:.0}° between neighbouring pixels, too fast to unwrap for sure (the surface curves faster than {:.2} µm pixels sample): its θ and heights may be off by whole hue turns, and their uncertainty is unknown (NaN in uncertainty.tiff); image it at a finer pixel size",
+            f.label,
+            crate::reconstruct::huemap::ALIAS_STEP_DEG,
+            a.theta_deg.pixel_um()
+        ));
+    }
+    n
+}
+
 /// A feature with aliased pixels has no known uncertainty: NaN U on its pixels, and
 /// no U of its peak, volume or contact angle.
 fn unknown_where_aliased(features: &mut [FeatureSummary], label: &[u32], u_um: &mut Grid<f64>) {
-    let bad: Vec<usize> = features
-        .iter()
-        .filter(|f| f.aliased_px > 0)
-        .map(|f| f.label)
-        .collect();
-    if bad.is_empty() {
+    if features.iter().all(|f| f.aliased_px == 0) {
         return;
     }
+    let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
+    let mut bad = vec![false; n_labels];
+    for f in features.iter().filter(|f| f.aliased_px > 0) {
+        bad[f.label] = true;
+    }
     for (x, &l) in u_um.data_mut().iter_mut().zip(label) {
-        if bad.contains(&(l as usize)) {
+        if bad.get(l as usize).copied().unwrap_or(false) {
             *x = f64::NAN;
         }
     }
@@ -695,29 +724,13 @@ fn feature_flags(
             }
         }
     }
-    let mut aliased = vec![0usize; features.len()];
-    for &k in &a.aliased_px {
-        if let Some(c) = (label[k] as usize)
-            .checked_sub(1)
-            .and_then(|l| aliased.get_mut(l))
-        {
-            *c += 1;
-        }
-    }
+    let aliased = aliased_counts(features, label, a, warnings);
     for ((f, &(area, invalid, over_n)), &alias_n) in features.iter_mut().zip(&counts).zip(&aliased)
     {
         f.invalid_px = invalid;
         f.over_range_px = over_n;
         f.peak_is_lower_bound = over_n > 0;
         f.aliased_px = alias_n;
-        if alias_n > 0 {
-            warnings.push(format!(
-                "feature {}: on {alias_n} of its {area} pixels the hue changes by more than {:.0}° between neighbouring pixels, too fast to unwrap for sure (the surface curves faster than {} µm pixels sample): its θ and heights may be off by whole hue turns, and their uncertainty is unknown (NaN in uncertainty.tiff); image it at a finer pixel size",
-                f.label,
-                crate::reconstruct::huemap::ALIAS_STEP_DEG,
-                a.theta_deg.pixel_um()
-            ));
-        }
         if f.touches_frame {
             warnings.push(format!(
                 "feature {} (box {:?} px) touches the frame border: its heights are relative to the level reference seen in the frame, and the part beyond the frame is unknown",

@@ -109,6 +109,17 @@ fn an_aliased_feature_cannot_pass() {
         v.features[1].failed[0].contains("cannot be judged"),
         "{v:?}"
     );
+    // Nor can the field's height parameters.
+    let v = Limits::parse("[field]\nSa_um = { max = 60.0 }\n")
+        .unwrap()
+        .judge(&rec.report);
+    assert_eq!(v.result, Outcome::Fail);
+    assert!(
+        v.failed
+            .iter()
+            .any(|f| f.contains("Sa_um cannot be judged")),
+        "{v:?}"
+    );
 }
 
 #[test]

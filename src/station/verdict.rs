@@ -118,10 +118,14 @@ pub fn judge(l: &Limits, report: &ReconstructReport) -> Verdict {
             Some(report.invalid_share),
         ),
     ];
+    let aliased: usize = report.features.iter().map(|f| f.aliased_px).sum();
     for (key, range, v) in params {
-        if let Some(r) = range
-            && let Some(why) = r.breach(key, v.unwrap_or(f64::NAN))
-        {
+        let Some(r) = range else { continue };
+        if aliased > 0 && key != "invalid_share" {
+            failed.push(format!(
+                "{key} cannot be judged: the hue changes too fast to unwrap on {aliased} pixels, so the heights may be off by whole hue turns"
+            ));
+        } else if let Some(why) = r.breach(key, v.unwrap_or(f64::NAN)) {
             failed.push(why);
         }
     }

@@ -77,7 +77,7 @@ class Calibration:
     @property
     def samples(self) -> list[dict[str, Any]]:
         """Per sweep sample (fit_sweep only): theta_deg, u_deg, residual_deg, heldout_deg,
-        sigma_theta_deg, live."""
+        heldout_wide_deg, sigma_theta_deg, live."""
     def to_dict(self) -> dict[str, Any]:
         """The whole fit.json content."""
     def save(self, path: PathLike) -> None:
@@ -100,7 +100,8 @@ class Reconstruction:
     @property
     def height_u_um(self) -> Optional[npt.NDArray[np.float64]]:
         """Expanded uncertainty U (k = 2) of every height, µm, (H, W), NaN where
-        invalid; None when not computed (angle fields)."""
+        invalid and on features whose hue was too fast to unwrap (aliased_px); None
+        when not computed (angle fields)."""
     @property
     def valid(self) -> npt.NDArray[np.bool_]:
         """Pixels with a valid angle, (H, W)."""

@@ -320,5 +320,8 @@ mod tests {
             "<ul class=\"warnings\"><li>a &lt;b&gt; &amp; c</li></ul>"
         );
         assert!(verdict(&r).contains("no limits given"));
+        assert!(!t.contains("hue aliased"), "{t}");
+        r["features"][0]["aliased_px"] = 7.into();
+        assert!(features(&r).contains("hue aliased"));
     }
 }
