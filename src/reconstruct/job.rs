@@ -321,7 +321,10 @@ impl ReconstructJob {
         apply_feet(&mut features, &r.label, &feet, &mut h);
         feature_flags(&mut features, &r.label, a, &mut h, warnings);
         if let Some((u_um, budget)) = &mut u {
-            feature_uncertainty(&mut features, &r.label, budget, u_um);
+            let cal = a.calibration_u.as_ref();
+            let global = budget.calibration_u_theta_deg;
+            let u_cal = |t: f64| cal.map_or(global, |c| c.residuals.u_theta_deg(t));
+            feature_uncertainty(&mut features, &r.label, budget, &u_cal, u_um);
             unknown_where_aliased(&mut features, &r.label, u_um);
         }
         Ok((features, h, r.ambiguous, u))
@@ -523,12 +526,13 @@ fn apply_feet(
 }
 
 /// Each feature's U of its peak (at the peak pixel), volume (U summed over the
-/// footprint) and contact angle (the calibration's and the rim's noise over √n, and for
-/// a rim mean the dead zone).
+/// footprint) and contact angle (the calibration's band `u_cal_deg` at θ = twice the
+/// angle, the rim's noise over √n, and for a rim mean the dead zone).
 fn feature_uncertainty(
     features: &mut [FeatureSummary],
     label: &[u32],
     b: &UncertaintyBudget,
+    u_cal_deg: &dyn Fn(f64) -> f64,
     u_um: &mut Grid<f64>,
 ) {
     let k = crate::reconstruct::uncertainty::K;
@@ -573,7 +577,13 @@ fn feature_uncertainty(
             }
             _ => 0.0,
         };
-        let u_alpha = ((b.calibration_u_theta_deg / 2.0).powi(2)
+        let theta_rim = 2.0 * f.contact_angle_deg;
+        let u_cal = if theta_rim.is_finite() {
+            u_cal_deg(theta_rim)
+        } else {
+            b.calibration_u_theta_deg
+        };
+        let u_alpha = ((u_cal / 2.0).powi(2)
             + (b.theta_noise_median_deg / 2.0).powi(2) / rim_n
             + dead * dead)
             .sqrt();
