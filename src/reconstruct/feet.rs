@@ -23,8 +23,10 @@
 //! uncertainty is the spread of the same estimate over [`SECTORS`] sectors of the rim
 //! (how much the foot under a pixel can differ from the feature's), with a
 //! [`MODEL_U_REL`] model term (the Gaussian's deviation, the spacing's reading, the
-//! extrapolation to the rim; the unit tests' linear, exponential and Gaussian tails
-//! come within 5 %, and the coverage bench checks the simulated scenes). The solver already put the rim
+//! extrapolation to the rim), larger for a tail only a few pixels long
+//! ([`SHARP_TAIL_PX2`]); the unit tests put linear, exponential and Gaussian tails on
+//! 2, 4.7 and 9.4 µm pixels, and the coverage bench checks the simulated scenes. The
+//! solver already put the rim
 //! pixels a step above their flat neighbours: the correction is the rim's height less
 //! their mean solved |h| (never below 0), which keeps the step from being counted
 //! twice. A rim the fit cannot read (too few rings, a slope that does not rise inward,
@@ -41,6 +43,14 @@ pub const SECTORS: usize = 8;
 
 /// The foot model's relative standard uncertainty (see the module doc).
 pub const MODEL_U_REL: f64 = 0.1;
+
+/// The model's relative uncertainty grows as SHARP_TAIL_PX2 / ℓ² for a tail whose
+/// slope bends over ℓ pixels (ℓ = α′/α″ mid-span; none where α″ ≤ 0, as on a linear
+/// tail, which the family holds exactly): four rings cannot follow a tail that bends
+/// within a few pixels. Measured on exact tails (power law n = −3, exponential,
+/// Gaussian beyond 3.3σ): the estimate falls short by at most 2.6/ℓ² (−11 % at ℓ =
+/// 4.8 px, −58 % at ℓ = 2.1 px); 4.3 leaves a margin.
+pub const SHARP_TAIL_PX2: f64 = 4.3;
 
 /// A feature's foot, µm (≥ 0, away from the reference in the feature's direction).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -86,8 +96,9 @@ pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f6
             let h_rim_um = r.h_rim_um / r.n_h.max(1) as f64;
             let cap_um = a_rim * (r.area_px as f64 / std::f64::consts::PI).sqrt() * px_um;
             let (foot_um, u_um) = match tail_um(r, px_um) {
-                Some(f) if f > 0.0 && f <= cap_um => {
-                    (f, spread_um(&rims[1..], px_um, f).hypot(MODEL_U_REL * f))
+                Some((f, ell_px)) if f > 0.0 && f <= cap_um => {
+                    let model = MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell_px * ell_px));
+                    (f, spread_um(&rims[1..], px_um, f).hypot(model * f))
                 }
                 _ => (0.5 * cap_um, 0.5 * cap_um / 3f64.sqrt()),
             };
@@ -103,7 +114,11 @@ pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f6
 /// a pixel can differ from the feature's; half of `foot_um` where fewer than half
 /// the sectors can be read.
 fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
-    let v: Vec<f64> = sectors.iter().filter_map(|s| tail_um(s, px_um)).collect();
+    let v: Vec<f64> = sectors
+        .iter()
+        .filter_map(|s| tail_um(s, px_um))
+        .map(|(f, _)| f)
+        .collect();
     if v.len() * 2 < sectors.len() {
         return 0.5 * foot_um;
     }
@@ -112,9 +127,9 @@ fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
     (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
 }
 
-/// The rim's height above the flat from the fitted tail, µm (None where the fit cannot
-/// read it).
-fn tail_um(r: &Rings, px_um: f64) -> Option<f64> {
+/// The rim's height above the flat from the fitted tail, µm, and its bending length
+/// ℓ = α′/α″ mid-span, pixels (∞ where α″ ≤ 0; None where the fit cannot read it).
+fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64)> {
     if r.n[1..].iter().any(|&n| n < 3) || r.n_dir == 0 {
         return None;
     }
@@ -128,13 +143,14 @@ fn tail_um(r: &Rings, px_um: f64) -> Option<f64> {
         v += row * r.alpha[i];
     }
     let beta = m.try_inverse()? * v;
-    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1))).map(|f| f * px_um)
+    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1))).map(|(f, ell)| (f * px_um, ell))
 }
 
 /// The rim's height (pixels × slope) from the quadratic's (a, b, c/2): the family's
-/// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`
-/// (None where the slope or its rise is not positive, κ ≥ 1.8, or anything is NaN).
-fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<f64> {
+/// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`, and
+/// α′/α″ there, pixels (∞ where α″ ≤ 0; None where the slope or its rise is not
+/// positive, κ ≥ 1.8, or anything is NaN).
+fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<(f64, f64)> {
     let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
     let (alpha, slope) = (a + b * tc_px + c * tc_px * tc_px / 2.0, b + c * tc_px);
     if alpha.is_nan() || slope.is_nan() || alpha <= 0.0 || slope <= 0.0 {
@@ -145,7 +161,8 @@ fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<f64> {
         return None;
     }
     let gained = a * tc_px + b * tc_px * tc_px / 2.0 + c * tc_px.powi(3) / 6.0;
-    Some(alpha * alpha / (slope * (2.0 - kappa)) - gained)
+    let bend_px = if c > 0.0 { slope / c } else { f64::INFINITY };
+    Some((alpha * alpha / (slope * (2.0 - kappa)) - gained, bend_px))
 }
 
 /// 1 / max(|cos φ|, |sin φ|) for the direction φ of θ's central-difference gradient
@@ -298,17 +315,23 @@ mod tests {
         assert_eq!(feet(&theta, &h, &label, 0.12)[1], Foot::default());
     }
 
+    /// On 2, 4.7 and 9.4 µm pixels: the exponential tail (20 µm long) is 2 pixels long
+    /// on the coarsest, where the estimate falls 62 % short and U says so.
     #[test]
     fn linear_exponential_and_gaussian_tails_are_found_within_their_u() {
-        for (name, tail) in tails() {
-            let (theta, h, label) = disk(&tail, 2.0);
-            let f = feet(&theta, &h, &label, 0.12)[1];
-            let truth = tail.2;
-            assert!(
-                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                "{name}: {f:?} vs {truth}"
-            );
-            assert!(f.u_um < 0.5 * truth, "{name}: {f:?} vs {truth}");
+        for px in [2.0, 4.7, 9.4] {
+            for (name, tail) in tails() {
+                let (theta, h, label) = disk(&tail, px);
+                let f = feet(&theta, &h, &label, 0.12)[1];
+                let truth = tail.2;
+                assert!(
+                    (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                    "{name} at {px} µm: {f:?} vs {truth}"
+                );
+                if px < 5.0 {
+                    assert!(f.u_um < 0.5 * truth, "{name} at {px} µm: {f:?} vs {truth}");
+                }
+            }
         }
     }
 
