@@ -191,6 +191,42 @@ fn a_hue_that_turns_too_fast_to_unwrap_is_flagged() {
     }
 }
 
+/// A droplet too small for the pixel size (base radius 40 µm, contact angle 2.5°, at
+/// 4.7 µm pixels: the hue turns about half a turn per pixel everywhere on it) read as
+/// about 20 specks of 0.003–0.018 µm for its 0.87 µm, with status ok and no warning.
+/// Now the frame warns, the specks the undersampled pixels touch have no U, and the
+/// field's U is absent.
+#[test]
+fn a_droplet_too_small_to_sample_is_not_reported_as_flat() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = r#"{"width_px": 120, "height_px": 120, "seed": 5, "features": [{"type": "cap", "contact_angle_deg": 2.5, "base_radius_um": 40.0, "center_um": [0.0, 0.0]}]}"#;
+    let sim = dir.path().join("sim");
+    simulate(&scene(dir.path(), "drop.json", json), &sim, &[]);
+    let out = dir.path().join("out");
+    let e = ok(&reconstruct_image(
+        &sim.join("image.png"),
+        &out,
+        &["--outputs", "height,uncertainty"],
+    ));
+    let s = summary(&out);
+    assert_eq!(s["status"], "warning", "{e}");
+    assert!(e.contains("read as level background"), "{e}");
+    assert!(s["iso_u"].is_null());
+    let features = s["features"].as_array().unwrap();
+    assert!(
+        features
+            .iter()
+            .any(|f| f["aliased_px"].as_u64().unwrap() > 0),
+        "{features:?}"
+    );
+    for f in features
+        .iter()
+        .filter(|f| f["aliased_px"].as_u64().unwrap() > 0)
+    {
+        assert!(f.get("peak_u_um").is_none(), "{f}");
+    }
+}
+
 /// The pixel size travels with the image: simulate records it (PNG pHYs, TIFF
 /// resolution), reconstruct reads it and says where it came from; an image without one
 /// gets the calibration's with a warning. Clean input carries no flag.

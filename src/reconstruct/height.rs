@@ -75,9 +75,10 @@ pub struct FeatureSummary {
     /// top of the range).
     pub peak_is_lower_bound: bool,
     /// Pixels of the feature where the hue changes too fast between neighbours to be
-    /// unwrapped for sure ([`crate::reconstruct::huemap::ALIAS_STEP_DEG`]); where any,
-    /// its θ and heights may be off by whole hue turns and its uncertainty is unknown
-    /// (filled in by the job).
+    /// unwrapped for sure ([`crate::reconstruct::huemap`]), counted where there are
+    /// [`crate::reconstruct::huemap::ALIAS_MIN_PX`] or more (else 0); where any, its θ
+    /// and heights may be off by whole hue turns and its uncertainty is unknown (filled
+    /// in by the job).
     pub aliased_px: usize,
     /// Places inside the feature where the slope vanishes and the surface may turn
     /// (pits, saddles, flats, second summits) that no pin decides.

@@ -17,8 +17,10 @@
 //! pixels (Nyquist): where the surface curves faster than the pixel size samples, the
 //! nearest branch is the wrong one, by whole turns (1.09° of θ on the paper's filter).
 //! Pixels whose unwrapped u differs from a 4-neighbour's by more than
-//! [`ALIAS_STEP_DEG`], both outside the dead zone, are listed as *aliased*: their θ
-//! and every height whose path crosses them may be off by whole turns.
+//! [`ALIAS_STEP_DEG`], or whose wrapped descent does by more than
+//! [`ALIAS_WRAPPED_STEP_DEG`], both outside the dead zone, are listed as *aliased*:
+//! their θ and every height whose path crosses them may be off by whole turns (the
+//! job flags a feature or the flat background holding [`ALIAS_MIN_PX`] of them).
 
 use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
@@ -93,17 +95,45 @@ pub struct AngleMap {
 /// turn the other way; one image cannot tell that from a true step.)
 pub const ALIAS_STEP_DEG: f64 = 180.0;
 
-/// The aliased pixels of the boxes (see the module doc): u finite, past the dead-zone
-/// tolerance and readable on both sides of a step larger than [`ALIAS_STEP_DEG`].
-fn aliased(u: &[f32], reason: &[Invalid], tol: f32, boxes: &[[usize; 4]], nx: usize) -> Vec<usize> {
-    let live = |k: usize| reason[k] == Invalid::None && u[k] >= tol;
+/// The largest step of the *wrapped* hue descent between 4-neighbours outside the dead
+/// zone that is surely sampled, degrees: beyond it a step may be one of more than half
+/// a turn the other way (a surface just past the limit reads as steps a little under
+/// half a turn, or as flat). A few such steps occur where a well-sampled surface comes
+/// close to the limit (a steep hue at a Gaussian's apex); [`ALIAS_MIN_PX`] of them
+/// make a region undersampled.
+pub const ALIAS_WRAPPED_STEP_DEG: f64 = 150.0;
+
+/// Aliased pixels a feature (or the flat background) must hold to be flagged.
+pub const ALIAS_MIN_PX: usize = 16;
+
+/// The aliased pixels of the boxes (see the module doc): readable pixels outside the
+/// dead zone on both sides of a step of the unwrapped u larger than [`ALIAS_STEP_DEG`]
+/// or of the wrapped descent `wv` larger than [`ALIAS_WRAPPED_STEP_DEG`].
+fn aliased(
+    u: &[f32],
+    wv: &[f32],
+    reason: &[Invalid],
+    tol: f32,
+    boxes: &[[usize; 4]],
+    nx: usize,
+) -> Vec<usize> {
+    let readable = |k: usize| reason[k] == Invalid::None && wv[k].is_finite();
+    let outside_dead = |k: usize| wv[k] >= tol && wv[k] <= 360.0 - tol;
+    let live = |k: usize| readable(k) && u[k] >= tol;
     let mut out = Vec::new();
     for b in boxes {
         for k in box_pixels(*b, nx) {
             let (x, y) = (k % nx, k / nx);
             let steps = [(x < b[2]).then(|| k + 1), (y < b[3]).then(|| k + nx)];
             for q in steps.into_iter().flatten() {
-                if live(k) && live(q) && ((u[k] - u[q]).abs() as f64) > ALIAS_STEP_DEG {
+                let unwrapped = live(k) && live(q) && ((u[k] - u[q]).abs() as f64) > ALIAS_STEP_DEG;
+                let d = (wv[k] - wv[q]).abs().rem_euclid(360.0);
+                let wrapped = readable(k)
+                    && readable(q)
+                    && outside_dead(k)
+                    && outside_dead(q)
+                    && (d.min(360.0 - d) as f64) > ALIAS_WRAPPED_STEP_DEG;
+                if unwrapped || wrapped {
                     out.extend([k, q]);
                 }
             }
@@ -367,7 +397,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         grow(&mut u);
     }
     lap(&mut t, "unwrapping");
-    let aliased_px = aliased(&u, &reason, tol, &boxes, nx);
+    let aliased_px = aliased(&u, &wv, &reason, tol, &boxes, nx);
     let (_, u_max) = cal.u_range_deg();
     // θ per pixel; the reason is updated in place (unreached, out of range). θ starts
     // as untouched zero pages: the readable background outside every box (most of a
@@ -732,9 +762,10 @@ mod tests {
         }
     }
 
-    /// A ramp of u rising 170° per pixel is sampled; one rising 190° is not, and a
-    /// step into or out of the dead zone (a contact line) or onto an unreadable pixel
-    /// does not count.
+    /// A ramp of u rising 140° per pixel is sampled; one rising 170° may not be (its
+    /// wrapped step could be 190° the other way) and one rising 190° is not; a step
+    /// into or out of the dead zone (a contact line) or onto an unreadable pixel does
+    /// not count.
     #[test]
     fn steps_past_half_a_turn_are_aliased() {
         let (nx, ny) = (12, 3);
@@ -744,9 +775,12 @@ mod tests {
                 .map(|k| 10.0 + step * (k % nx) as f32)
                 .collect()
         };
+        let wrap = |u: &[f32]| -> Vec<f32> { u.iter().map(|v| v.rem_euclid(360.0)).collect() };
         let ok = vec![Invalid::None; nx * ny];
-        assert!(aliased(&ramp(170.0), &ok, 5.0, &boxes, nx).is_empty());
-        assert_eq!(aliased(&ramp(190.0), &ok, 5.0, &boxes, nx).len(), nx * ny);
+        let on = |u: &[f32], r: &[Invalid]| aliased(u, &wrap(u), r, 5.0, &boxes, nx);
+        assert!(on(&ramp(140.0), &ok).is_empty());
+        assert_eq!(on(&ramp(170.0), &ok).len(), nx * ny);
+        assert_eq!(on(&ramp(190.0), &ok).len(), nx * ny);
         let mut u = ramp(10.0);
         u[5] = 2.0; // dead zone (below the tolerance)
         u[6] = 400.0;
@@ -758,6 +792,6 @@ mod tests {
         // 400 below (none); below that, 400 between 60 and 70: both counted; the dark
         // pixel's steps are not.
         let expected = vec![6, 7, nx + 5, nx + 6, 2 * nx + 6];
-        assert_eq!(aliased(&u, &reason, 5.0, &boxes, nx), expected);
+        assert_eq!(on(&u, &reason), expected);
     }
 }

@@ -231,10 +231,17 @@ impl ReconstructJob {
             }
         }
         let n_invalid: usize = a.invalid_px.values().sum();
-        // Unknown where a feature's U is (aliased hue): never the U of the others.
+        // Unknown where any height's U is (aliased hue): never the U of the others.
         let iso_u = unc
             .as_ref()
-            .filter(|_| features.iter().all(|f| f.aliased_px == 0))
+            .filter(|(u, _)| {
+                height.as_ref().is_some_and(|h| {
+                    h.data()
+                        .iter()
+                        .zip(u.data())
+                        .all(|(h, u)| !h.is_finite() || u.is_finite())
+                })
+            })
             .map(|(u, _)| IsoU::of(u));
         let report = ReconstructReport {
             input: a.input.clone(),
@@ -325,7 +332,12 @@ impl ReconstructJob {
             let global = budget.calibration_u_theta_deg;
             let u_cal = |t: f64| cal.map_or(global, |c| c.residuals.u_theta_deg(t));
             feature_uncertainty(&mut features, &r.label, budget, &u_cal, u_um);
-            unknown_where_aliased(&mut features, &r.label, u_um);
+            unknown_where_aliased(
+                &mut features,
+                &r.label,
+                &background_aliased(a, &r.label),
+                u_um,
+            );
         }
         Ok((features, h, r.ambiguous, u))
     }
@@ -608,20 +620,55 @@ fn aliased_counts(
             *c += 1;
         }
     }
+    use crate::reconstruct::huemap::{ALIAS_MIN_PX, ALIAS_WRAPPED_STEP_DEG};
+    // A few near the limit are a well-sampled surface close to it, unless the flat
+    // around holds many (a feature too small to sample, read in specks).
+    let flat = background_aliased(a, label).len();
+    let min = if flat > 0 { 1 } else { ALIAS_MIN_PX };
+    n.iter_mut().filter(|c| **c < min).for_each(|c| *c = 0);
+    let px_um = a.theta_deg.pixel_um();
     for (f, &c) in features.iter().zip(&n).filter(|(_, c)| **c > 0) {
         warnings.push(format!(
-            "feature {}: on {c} of its pixels the hue changes by more than {:.0}° between neighbouring pixels, too fast to unwrap for sure (the surface curves faster than {:.2} µm pixels sample): its θ and heights may be off by whole hue turns, and their uncertainty is unknown (NaN in uncertainty.tiff); image it at a finer pixel size",
-            f.label,
-            crate::reconstruct::huemap::ALIAS_STEP_DEG,
-            a.theta_deg.pixel_um()
+            "feature {}: on {c} of its pixels the hue changes by more than {ALIAS_WRAPPED_STEP_DEG:.0}° between neighbouring pixels, too fast to unwrap for sure (the surface curves faster than {px_um:.2} µm pixels sample): its θ and heights may be off by whole hue turns, and their uncertainty is unknown (NaN in uncertainty.tiff); image it at a finer pixel size",
+            f.label
+        ));
+    }
+    if flat > 0 {
+        warnings.push(format!(
+            "{flat} pixels read as level background where the hue changes by more than {ALIAS_WRAPPED_STEP_DEG:.0}° between neighbouring pixels: a feature there too small or too curved for {px_um:.2} µm pixels may read flat or in specks; their uncertainty is unknown (NaN in uncertainty.tiff); image it at a finer pixel size"
         ));
     }
     n
 }
 
+/// The aliased pixels that read as level background, where they are
+/// [`crate::reconstruct::huemap::ALIAS_MIN_PX`] or more (else none).
+fn background_aliased(a: &AngleInput, label: &[u32]) -> Vec<usize> {
+    let v: Vec<usize> = a
+        .aliased_px
+        .iter()
+        .copied()
+        .filter(|&k| label[k] == 0)
+        .collect();
+    if v.len() >= crate::reconstruct::huemap::ALIAS_MIN_PX {
+        v
+    } else {
+        Vec::new()
+    }
+}
+
 /// A feature with aliased pixels has no known uncertainty: NaN U on its pixels, and
-/// no U of its peak, volume or contact angle.
-fn unknown_where_aliased(features: &mut [FeatureSummary], label: &[u32], u_um: &mut Grid<f64>) {
+/// no U of its peak, volume or contact angle; nor have the aliased pixels that read as
+/// level background (`flat_px`).
+fn unknown_where_aliased(
+    features: &mut [FeatureSummary],
+    label: &[u32],
+    flat_px: &[usize],
+    u_um: &mut Grid<f64>,
+) {
+    for &k in flat_px {
+        u_um.data_mut()[k] = f64::NAN;
+    }
     if features.iter().all(|f| f.aliased_px == 0) {
         return;
     }
