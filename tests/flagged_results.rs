@@ -194,8 +194,8 @@ fn a_hue_that_turns_too_fast_to_unwrap_is_flagged() {
 /// A droplet too small for the pixel size (base radius 40 µm, contact angle 2.5°, at
 /// 4.7 µm pixels: the hue turns about half a turn per pixel everywhere on it) read as
 /// about 20 specks of 0.003–0.018 µm for its 0.87 µm, with status ok and no warning.
-/// Now the frame warns, the specks the undersampled pixels touch have no U, and the
-/// field's U is absent.
+/// Now the frame warns, the specks (which hold or touch its undersampled pixels) have
+/// no U, and the field's U is absent.
 #[test]
 fn a_droplet_too_small_to_sample_is_not_reported_as_flat() {
     let dir = tempfile::tempdir().unwrap();
@@ -213,16 +213,9 @@ fn a_droplet_too_small_to_sample_is_not_reported_as_flat() {
     assert!(e.contains("read as level background"), "{e}");
     assert!(s["iso_u"].is_null());
     let features = s["features"].as_array().unwrap();
-    assert!(
-        features
-            .iter()
-            .any(|f| f["aliased_px"].as_u64().unwrap() > 0),
-        "{features:?}"
-    );
-    for f in features
-        .iter()
-        .filter(|f| f["aliased_px"].as_u64().unwrap() > 0)
-    {
+    assert!(!features.is_empty());
+    for f in features {
+        assert!(f["aliased_px"].as_u64().unwrap() > 0, "{f}");
         assert!(f.get("peak_u_um").is_none(), "{f}");
     }
 }

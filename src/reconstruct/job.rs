@@ -623,7 +623,25 @@ fn aliased_counts(
     use crate::reconstruct::huemap::{ALIAS_MIN_PX, ALIAS_WRAPPED_STEP_DEG};
     // A few near the limit are a well-sampled surface close to it, unless the flat
     // around holds many (a feature too small to sample, read in specks).
-    let flat = background_aliased(a, label).len();
+    let flat_px = background_aliased(a, label);
+    let flat = flat_px.len();
+    // A speck next to such a flat pixel is a piece of the same unsampled feature.
+    let (nx, ny) = (a.theta_deg.nx(), a.theta_deg.ny());
+    let mut touching = vec![false; features.len()];
+    for q in flat_px
+        .iter()
+        .flat_map(|&k| crate::grid::neighbours4(k, nx, ny))
+    {
+        if let Some(t) = (label[q] as usize)
+            .checked_sub(1)
+            .and_then(|l| touching.get_mut(l))
+        {
+            *t = true;
+        }
+    }
+    for (c, t) in n.iter_mut().zip(&touching) {
+        *c = (*c).max(usize::from(*t));
+    }
     let min = if flat > 0 { 1 } else { ALIAS_MIN_PX };
     n.iter_mut().filter(|c| **c < min).for_each(|c| *c = 0);
     let px_um = a.theta_deg.pixel_um();
