@@ -7,18 +7,11 @@
 //! pixels, U must not be vacuous (median U ≤ 3 × the median error), and the foot
 //! correction must bring every peak within 0.3 % of the truth.
 
+mod common;
+
+use common::{reconstruct_image, root, simulate};
 use oneshot_brdf::io::image::read_f32_tiff;
 use oneshot_brdf::reconstruct::uncertainty::Coverage;
-use std::process::Command;
-
-fn run(bin: &str, args: &[&str]) {
-    let o = Command::new(bin).args(args).output().unwrap();
-    assert!(
-        o.status.success(),
-        "{bin}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
 
 #[test]
 fn expanded_uncertainty_covers_the_inspection_scene() {
@@ -34,33 +27,22 @@ fn expanded_uncertainty_covers_the_papers_surface() {
 /// and checks the coverage (module doc).
 fn coverage_of(scene: &str, extra: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
-    let scene_file = format!("calib-data/scenes/{scene}.json");
+    let scene_file = root().join(format!("calib-data/scenes/{scene}.json"));
     let mut cov = Coverage::default();
     for seed in ["11", "12", "13"] {
         let (sim, rec) = (
             dir.path().join(format!("s{seed}")),
             dir.path().join(format!("r{seed}")),
         );
-        run(
-            env!("CARGO_BIN_EXE_simulate"),
-            &["--scene", &scene_file, "--seed", seed, "-o"]
-                .iter()
-                .copied()
-                .chain([sim.to_str().unwrap()])
-                .collect::<Vec<_>>(),
-        );
-        let image = sim.join("image.png");
-        let mut args = vec![
-            "--calib",
-            "calib-data/calibration/fit.json",
-            image.to_str().unwrap(),
-            "--outputs",
-            "height,uncertainty",
-            "-o",
-            rec.to_str().unwrap(),
-        ];
+        simulate(scene_file.to_str().unwrap(), &sim, &["--seed", seed]);
+        let mut args = vec!["--outputs", "height,uncertainty"];
         args.extend_from_slice(extra);
-        run(env!("CARGO_BIN_EXE_reconstruct"), &args);
+        let o = reconstruct_image(&sim.join("image.png"), &rec, &args);
+        assert!(
+            o.status.success(),
+            "reconstruct: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
         let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
         let u = read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap();
