@@ -13,6 +13,7 @@
 //! * [`uncertainty`] – the expanded uncertainty of every height (GUM), propagated
 //!   through the solve.
 //! * [`pins`] – heights the user knows, applied to a feature.
+//! * [`flags`] – the warnings and per-feature flags a result needs.
 //! * [`record`] – a report's provenance and its verdict under acceptance limits.
 //! * [`job`] – the whole pipeline in memory ([`job::Reconstruction`]), with per-stage
 //!   timings and the warnings a result needs.
@@ -23,6 +24,7 @@ pub mod ambiguity;
 pub mod angles;
 pub mod contact;
 pub mod feet;
+pub mod flags;
 pub mod height;
 pub mod huemap;
 pub mod input;
