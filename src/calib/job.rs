@@ -230,8 +230,15 @@ fn write_outputs(out: &FitOutcome, fit_path: &Path) -> Result<Vec<PathBuf>, JobE
     };
     // Each file whole or not at all: a full disk or a kill leaves the old one.
     let commit = |p: &Path, bytes: &[u8]| {
-        crate::io::outdir::commit_bytes(p, bytes).map_err(|e| err(p, e.to_string()))
+        crate::io::outdir::commit_bytes(p, bytes).map_err(|e| match e {
+            crate::io::outdir::OutDirError::Write { msg, .. } => err(p, msg),
+            e => err(p, e.to_string()),
+        })
     };
+    if let Some(parent) = fit_path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| err(parent, format!("cannot create the folder: {e}")))?;
+    }
     commit(
         fit_path,
         (serde_json::to_string_pretty(&out.fit).unwrap_or_default() + "\n").as_bytes(),
