@@ -124,60 +124,107 @@ fn main() {
 }
 
 /// With 4× the reference camera's noise (full well / 16, read noise × 4), the same
-/// sweep fitted by the interpolant (one sample per knot) and by the cross-validated
+/// sweep on frames of three sizes (fewer pixels per frame: more noise per sample),
+/// fitted by the interpolant (one sample per knot) and by the cross-validated
 /// smoothing fit, both checked on held-out tilts through the same noisy camera.
 fn noisy_camera(dir: &std::path::Path) {
-    use oneshot_brdf::calib::fit::{FitContext, Smoothing, fit_sweep};
-    use oneshot_brdf::calib::sweepfile::SweepFile;
     let base = CameraConfig::default();
     let noisy = CameraConfig {
         full_well_e: base.full_well_e / 16.0,
         read_noise_e: base.read_noise_e * 4.0,
         ..base
     };
-    let job = sweep_job(dir.join("noisy"), (96, 64), noisy.clone(), 3);
-    job.run(&Arc::new(AtomicBool::new(false)), |_, _, _, _| {})
-        .expect("sweep");
-    let rows = SweepFile::read(&job.out_dir.join("sweep.csv"), false)
-        .unwrap()
-        .rows;
-    println!("\n4x camera noise, 96x64 frame, sweep 0-3° by 0.01°:");
+    println!("\n4x camera noise, sweep 0-3° by 0.01°:");
     println!(
-        "| fit | samples per knot | held-out (CV) RMS | u_cal RMS (fit.json) | check RMS | check max |"
+        "| frame | fit | smoothing | held-out (CV) RMS | u_cal RMS (fit.json) | check RMS | check max |"
     );
-    println!("|---|---|---|---|---|---|");
-    for (name, smoothing) in [
-        ("interpolant", Smoothing::Block(1)),
-        ("cross-validated smoothing", Smoothing::CrossValidated),
-    ] {
-        let ctx = FitContext {
-            system: SystemDefinition::default(),
-            camera: serde_json::Value::Null,
-            stage: serde_json::Value::Null,
-            date: "bench".into(),
-            sweep_sha256: String::new(),
-            smoothing,
-        };
-        let fit = fit_sweep(&rows, &ctx).expect("fit").fit;
-        let (lo, hi) = (fit.valid.theta_min_deg / 2.0, fit.valid.theta_max_deg / 2.0);
-        let alphas: Vec<f64> = (0..300)
-            .map(|k| 0.005 + 0.01 * k as f64)
-            .filter(|a| *a > lo + 0.0051 && *a < hi - 0.0051)
-            .collect();
-        let r = verify_on_simulator(&fit, &alphas, 7, noisy.clone(), 96, 64).unwrap();
-        let u_cal = (r
-            .samples
-            .iter()
-            .map(|s| fit.residuals.u_theta_deg(s.theta_true_deg).powi(2))
-            .sum::<f64>()
-            / r.samples.len() as f64)
-            .sqrt();
+    println!("|---|---|---|---|---|---|---|");
+    for (w, h) in [(96usize, 64usize), (16, 12), (6, 4)] {
+        let job = sweep_job(dir.join(format!("noisy-{w}x{h}")), (w, h), noisy.clone(), 3);
+        job.run(&Arc::new(AtomicBool::new(false)), |_, _, _, _| {})
+            .expect("sweep");
+        let rows =
+            oneshot_brdf::calib::sweepfile::SweepFile::read(&job.out_dir.join("sweep.csv"), false)
+                .unwrap()
+                .rows;
+        let mut check = Vec::new();
+        for (name, smoothing) in [
+            ("interpolant", Smoothing::Block(1)),
+            ("cross-validated smoothing", Smoothing::CrossValidated),
+        ] {
+            let row = fit_and_check(&rows, smoothing, &noisy, (w, h));
+            println!("| {w}×{h} px | {name} | {row}");
+            check.push(row.check_rms_deg);
+        }
         println!(
-            "| {name} | {} | {:.5}° | {u_cal:.5}° | {:.5}° | {:.5}° |",
-            fit.curve.block.unwrap_or(1),
-            fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN),
-            r.rms_deg,
-            r.max_deg
+            "| {w}×{h} px | smoothing / interpolant | | | | {:.2} | |",
+            check[1] / check[0]
         );
+    }
+}
+
+use oneshot_brdf::calib::fit::Smoothing;
+
+/// One row of the noisy-camera table.
+struct Row {
+    smoothing: String,
+    heldout_deg: f64,
+    u_cal_deg: f64,
+    check_rms_deg: f64,
+    check_max_deg: f64,
+}
+
+impl std::fmt::Display for Row {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} | {:.5}° | {:.5}° | {:.5}° | {:.5}° |",
+            self.smoothing,
+            self.heldout_deg,
+            self.u_cal_deg,
+            self.check_rms_deg,
+            self.check_max_deg
+        )
+    }
+}
+
+/// Fits the rows with `smoothing` and checks the fit on tilts halfway between the
+/// sweep's angles through `camera` on a `w`×`h` frame.
+fn fit_and_check(
+    rows: &[oneshot_brdf::calib::sweepfile::SweepRow],
+    smoothing: Smoothing,
+    camera: &CameraConfig,
+    (w, h): (usize, usize),
+) -> Row {
+    let ctx = oneshot_brdf::calib::fit::FitContext {
+        system: SystemDefinition::default(),
+        camera: serde_json::Value::Null,
+        stage: serde_json::Value::Null,
+        date: "bench".into(),
+        sweep_sha256: String::new(),
+        smoothing,
+    };
+    let fit = oneshot_brdf::calib::fit::fit_sweep(rows, &ctx)
+        .expect("fit")
+        .fit;
+    let (lo, hi) = (fit.valid.theta_min_deg / 2.0, fit.valid.theta_max_deg / 2.0);
+    let alphas: Vec<f64> = (0..300)
+        .map(|k| 0.005 + 0.01 * k as f64)
+        .filter(|a| *a > lo + 0.0051 && *a < hi - 0.0051)
+        .collect();
+    let r = verify_on_simulator(&fit, &alphas, 7, camera.clone(), w, h).unwrap();
+    let u_cal = (r
+        .samples
+        .iter()
+        .map(|s| fit.residuals.u_theta_deg(s.theta_true_deg).powi(2))
+        .sum::<f64>()
+        / r.samples.len() as f64)
+        .sqrt();
+    Row {
+        smoothing: fit.curve.smoothing_label(),
+        heldout_deg: fit.residuals.heldout_rms_deg.unwrap_or(f64::NAN),
+        u_cal_deg: u_cal,
+        check_rms_deg: r.rms_deg,
+        check_max_deg: r.max_deg,
     }
 }

@@ -15,7 +15,8 @@
 //!   check on tilts between the sweep's angles falls as p ≈ 1.4; taken at the gap's
 //!   centre, where it is largest), and
 //!   u_cal² = e_Δ² + mean(σ_θ²)/block (the noise the knots keep, partly counted in e₂
-//!   already: conservative). The fall is a spacing law for one sample per knot only:
+//!   already: conservative; a fit whose hue was smoothed over θ first, one sample per
+//!   knot, takes no credit for it here). The fall is a spacing law for one sample per knot only:
 //!   with blocks of several samples both cross-validations keep block means of 4/5 of
 //!   the samples, so there e_Δ = e₂. Schema-2 files hold
 //!   the held-out RMS per bin, larger than this: they still read, conservatively.

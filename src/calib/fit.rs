@@ -4,10 +4,11 @@
 //! 1. Repeats at one angle are combined by a circular mean weighted by `1/σ²`.
 //! 2. The hue is unwrapped along θ ([`crate::calib::unwrap`]); the central dead zone
 //!    and the outer plateau (where the hue stops changing) are cut off.
-//! 3. θ(u) is a monotone smoothing fit ([`crate::calib::smooth`]): isotonic regression,
-//!    block means of the knots, the Fritsch–Carlson cubic through them, anchored at
-//!    u = 0 on the dead zone's last angle; the block (the smoothness) is chosen by
-//!    5-fold cross-validation ([`Smoothing::CrossValidated`], the default), or given.
+//! 3. θ(u) is a monotone smoothing fit ([`crate::calib::smooth`]): the hue smoothed
+//!    over θ (a Whittaker penalty) or block means of the knots, isotonic regression,
+//!    the Fritsch–Carlson cubic through them, anchored at u = 0 on the dead zone's
+//!    last angle; the smoothness is chosen by 5-fold cross-validation
+//!    ([`Smoothing::CrossValidated`], the default), or a block is given.
 //!
 //! Reported: per-sample residuals (in-sample and held out), the held-out RMS and max,
 //! the local θ uncertainty `σ_u · dθ/du` from the hue noise, and the hysteresis between
@@ -240,6 +241,7 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
         curve: Curve {
             kind: "pchip-fritsch-carlson".into(),
             block: Some(fitted.block),
+            penalty: (fitted.lambda > 0.0).then_some(fitted.lambda),
             u_deg: ku.clone(),
             theta_deg: kt.clone(),
             sigma_theta_deg: sigma_knots,

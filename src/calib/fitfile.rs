@@ -63,12 +63,27 @@ pub struct Curve {
     /// in files written before it was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub block: Option<usize>,
+    /// The Whittaker penalty λ the sweep's hue was smoothed with over θ before the
+    /// knots (`calib::whittaker`); absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub penalty: Option<f64>,
     /// Hue descent at the knots, degrees, strictly increasing.
     pub u_deg: Vec<f64>,
     /// θ at the knots, degrees, strictly increasing.
     pub theta_deg: Vec<f64>,
     /// Local θ uncertainty at the knots from the hue noise, degrees.
     pub sigma_theta_deg: Vec<f64>,
+}
+
+impl Curve {
+    /// The smoothing in words, for screens and tables.
+    pub fn smoothing_label(&self) -> String {
+        match (self.block.unwrap_or(1), self.penalty) {
+            (1, Some(l)) => format!("hue over θ, λ = {l}"),
+            (1, None) => "none (1 sample per knot)".into(),
+            (b, _) => format!("{b} samples per knot"),
+        }
+    }
 }
 
 /// Valid range.
@@ -452,6 +467,7 @@ mod tests {
             curve: Curve {
                 kind: "pchip-fritsch-carlson".into(),
                 block: None,
+                penalty: None,
                 u_deg: vec![0.0, 10.0, 30.0, 60.0],
                 theta_deg: vec![0.12, 0.2, 0.3, 0.4],
                 sigma_theta_deg: vec![0.0; 4],

@@ -8,7 +8,7 @@
 //!   simulated one; the `--home` rule.
 //! * [`sweep`] – the sweep and its crash-safe `sweep.csv`.
 //! * [`unwrap`] – unwrapping the hue along the sweep, dead zone and valid range.
-//! * [`isotonic`], [`pchip`] – the monotone fit's building blocks.
+//! * [`isotonic`], [`whittaker`], [`pchip`] – the monotone fit's building blocks.
 //! * [`fit`] – from a sweep to the fit; [`fitfile`] – the versioned `fit.json`.
 //! * [`band`] – the fit's uncertainty band u_cal(θ) and the repeatability.
 //! * [`plot`] – SVG plot of hue against θ with the fit and residuals.
@@ -31,3 +31,4 @@ pub mod sweep;
 pub mod sweepfile;
 pub mod unwrap;
 pub mod verify;
+pub mod whittaker;

@@ -8,12 +8,17 @@
 //!    monotone sequence are monotone, so the Fritsch–Carlson cubic through them
 //!    ([`crate::calib::pchip`]) is a monotone regression spline whose knot spacing grows
 //!    with `block` (`block = 1` is the interpolant).
-//! 3. `block` is chosen by K-fold cross-validation ([`FOLDS`] interleaved folds in θ
+//! 3. Or, one knot per sample, u is first smoothed over θ by the Whittaker–Eilers
+//!    penalised least squares ([`crate::calib::whittaker`], penalty λ on third
+//!    differences): the noise is in u, θ is the stage's, and the smoother keeps the
+//!    curve's bends at the sample scale that block means flatten.
+//! 4. The candidate (`block` over [`BLOCKS`], or λ over [`PENALTIES`]) is chosen by
+//!    K-fold cross-validation ([`FOLDS`] interleaved folds in θ
 //!    order): each fold is fitted without its samples and predicts their θ from their
-//!    *measured* u; the block with the lowest held-out RMS wins (the smaller on a tie).
-//!    The held-out residuals of the chosen block are reported: an honest check of the
-//!    calibration that can fail.
-//! 4. For the curve's own error (the band of [`crate::calib::band`]) the chosen block is
+//!    *measured* u; the candidate with the lowest held-out RMS wins (the interpolant,
+//!    then the smaller block or λ, on a tie). The held-out residuals of the chosen one
+//!    are reported: an honest check of the calibration that can fail.
+//! 5. For the curve's own error (the band of [`crate::calib::band`]) the chosen one is
 //!    cross-validated once more with runs of [`WIDE_RUN`] consecutive samples held out,
 //!    the run's middle sample predicted: a gap twice as wide as step 3's, so the two
 //!    tell how fast the error falls with the sample spacing.
@@ -22,6 +27,7 @@
 
 use crate::calib::isotonic::isotonic_increasing;
 use crate::calib::pchip::MonotoneCubic;
+use crate::calib::whittaker;
 
 /// Folds of the cross-validation.
 pub const FOLDS: usize = 5;
@@ -32,6 +38,19 @@ pub const WIDE_RUN: usize = 3;
 
 /// Block sizes tried (samples per knot).
 pub const BLOCKS: [usize; 7] = [1, 2, 3, 4, 6, 8, 12];
+
+/// Penalties tried with one sample per knot (λ in samples, see
+/// [`crate::calib::whittaker`]; the smoother's width grows as λ^(1/6) samples).
+pub const PENALTIES: [f64; 6] = [0.03, 0.3, 3.0, 30.0, 300.0, 3000.0];
+
+/// One way to smooth: samples per knot, and the penalty on u over θ (0: none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Smoother {
+    /// Samples averaged per knot.
+    pub block: usize,
+    /// Whittaker penalty λ (with `block` 1).
+    pub lambda: f64,
+}
 
 /// The live samples of a sweep, in θ order, with the dead zone's anchor knot.
 #[derive(Debug, Clone)]
@@ -57,6 +76,8 @@ pub struct Smoothed {
     pub theta_deg: Vec<f64>,
     /// Samples per knot.
     pub block: usize,
+    /// The Whittaker penalty on u over θ (0: none).
+    pub lambda: f64,
     /// Held-out residuals θ − fit(u) per sample (cross-validation of this block).
     pub heldout_deg: Vec<f64>,
     /// The wide cross-validation's residuals (step 4 of the module doc): the middle
@@ -64,11 +85,13 @@ pub struct Smoothed {
     pub heldout_wide_deg: Vec<f64>,
 }
 
-/// Knots of the isotonic fit of the samples `keep` selects, in blocks of `block`.
-fn knots(s: &Samples, keep: &[usize], block: usize) -> (Vec<f64>, Vec<f64>) {
+/// Knots of the isotonic fit of the samples `keep` selects, smoothed by `m`.
+fn knots(s: &Samples, keep: &[usize], m: Smoother) -> (Vec<f64>, Vec<f64>) {
     let u: Vec<f64> = keep.iter().map(|&i| s.u_deg[i]).collect();
     let w: Vec<f64> = keep.iter().map(|&i| s.weight[i]).collect();
     let th: Vec<f64> = keep.iter().map(|&i| s.theta_deg[i]).collect();
+    let u = whittaker::smooth(&th, &u, &w, m.lambda).unwrap_or(u);
+    let block = m.block;
     let iso = isotonic_increasing(&u, &w);
     // Tied isotonic blocks → one knot (θ averaged, weight summed).
     let mut tied: Vec<(f64, f64, f64)> = Vec::new();
@@ -96,16 +119,16 @@ fn knots(s: &Samples, keep: &[usize], block: usize) -> (Vec<f64>, Vec<f64>) {
     (ku, kt)
 }
 
-/// The held-out residuals of `block` by K-fold cross-validation, the samples held out
+/// The held-out residuals of `m` by K-fold cross-validation, the samples held out
 /// in runs of `run` consecutive ones (fold of sample i: (i / run) mod K), each run's
 /// middle sample predicted (every sample when `run` is 1); NaN for the others and
 /// where a fold's curve cannot predict (outside its range or degenerate).
-fn cross_validate(s: &Samples, block: usize, run: usize) -> Vec<f64> {
+fn cross_validate(s: &Samples, m: Smoother, run: usize) -> Vec<f64> {
     let n = s.theta_deg.len();
     let mut out = vec![f64::NAN; n];
     for fold in 0..FOLDS {
         let keep: Vec<usize> = (0..n).filter(|i| (i / run) % FOLDS != fold).collect();
-        let (ku, kt) = knots(s, &keep, block);
+        let (ku, kt) = knots(s, &keep, m);
         let Ok(curve) = MonotoneCubic::new(ku.clone(), kt) else {
             continue;
         };
@@ -135,41 +158,47 @@ pub fn smooth_fit(
     s: &Samples,
     block: Option<usize>,
 ) -> Result<Smoothed, crate::calib::pchip::PchipError> {
-    let candidates: Vec<usize> = match block {
-        Some(b) => vec![b.max(1)],
-        None => BLOCKS
-            .iter()
-            .copied()
-            .filter(|b| s.theta_deg.len() >= 4 * b * FOLDS)
+    let plain = |block| Smoother { block, lambda: 0.0 };
+    let candidates: Vec<Smoother> = match block {
+        Some(b) => vec![plain(b.max(1))],
+        None => std::iter::once(plain(1))
+            .chain(
+                PENALTIES
+                    .iter()
+                    .map(|&lambda| Smoother { block: 1, lambda }),
+            )
+            .chain(BLOCKS[1..].iter().map(|&b| plain(b)))
+            .filter(|m| s.theta_deg.len() >= 4 * m.block * FOLDS)
             .collect(),
     };
     let candidates = if candidates.is_empty() {
-        vec![1]
+        vec![plain(1)]
     } else {
         candidates
     };
-    let mut best: Option<(f64, usize, Vec<f64>)> = None;
-    for b in candidates {
-        let cv = cross_validate(s, b, 1);
+    let mut best: Option<(f64, Smoother, Vec<f64>)> = None;
+    for m in candidates {
+        let cv = cross_validate(s, m, 1);
         let e = rms(&cv);
         if best
             .as_ref()
             .is_none_or(|(be, _, _)| e < *be * (1.0 - 1e-9))
         {
-            best = Some((e, b, cv));
+            best = Some((e, m, cv));
         }
     }
-    let (_, block, heldout_deg) = best.expect("one candidate at least");
+    let (_, m, heldout_deg) = best.expect("one candidate at least");
     let all: Vec<usize> = (0..s.theta_deg.len()).collect();
-    let (ku, kt) = knots(s, &all, block);
+    let (ku, kt) = knots(s, &all, m);
     let curve = MonotoneCubic::new(ku.clone(), kt.clone())?;
     Ok(Smoothed {
         curve,
         u_deg: ku,
         theta_deg: kt,
-        block,
+        block: m.block,
+        lambda: m.lambda,
         heldout_deg,
-        heldout_wide_deg: cross_validate(s, block, WIDE_RUN),
+        heldout_wide_deg: cross_validate(s, m, WIDE_RUN),
     })
 }
 
@@ -178,7 +207,7 @@ mod tests {
     use super::*;
 
     /// θ = g(u) sampled with noise on θ: the cross-validated fit is closer to g than the
-    /// interpolant, and picks a block over 1; without noise it keeps the interpolant's
+    /// interpolant, and smooths (a block over 1 or a penalty); without noise it keeps the interpolant's
     /// accuracy.
     #[test]
     fn noise_gets_smoothed_and_exact_data_stays_sharp() {
@@ -216,13 +245,14 @@ mod tests {
             let interp = smooth_fit(&s, Some(1)).unwrap();
             let cv = smooth_fit(&s, None).unwrap();
             eprintln!(
-                "sigma {sigma}: interp {:.2e}, cv {:.2e} (block {})",
+                "sigma {sigma}: interp {:.2e}, cv {:.2e} (block {}, λ {})",
                 err(&interp),
                 err(&cv),
-                cv.block
+                cv.block,
+                cv.lambda
             );
             if sigma > 0.0 {
-                assert!(cv.block > 1, "noise calls for smoothing");
+                assert!(cv.block > 1 || cv.lambda > 0.0, "noise calls for smoothing");
                 assert!(
                     err(&cv) < 0.7 * err(&interp),
                     "{} vs {}",

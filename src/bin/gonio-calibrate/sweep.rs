@@ -109,9 +109,9 @@ pub(crate) fn run_fit(a: &FitArgs) -> Result<(), JobError> {
         );
     } else {
         println!(
-            "fit: {} samples, {} per knot; held-out residual RMS {:.5}° max {:.5}° (θ, 5-fold cross-validation); valid θ {:.4}°..{:.4}°, dead zone θ < {:.4}°",
+            "fit: {} samples, smoothing: {}; held-out residual RMS {:.5}° max {:.5}° (θ, 5-fold cross-validation); valid θ {:.4}°..{:.4}°, dead zone θ < {:.4}°",
             r.n,
-            out.fit.curve.block.unwrap_or(1),
+            out.fit.curve.smoothing_label(),
             r.heldout_rms_deg.unwrap_or(f64::NAN),
             r.heldout_max_deg.unwrap_or(f64::NAN),
             out.fit.valid.theta_min_deg,
