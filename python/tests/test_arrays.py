@@ -38,8 +38,13 @@ def test_maps_have_the_image_shape_and_dtypes(convex):
     # U ≥ 0 wherever the height is valid, positive on the feature, 0 on the reference.
     u = res.height_u_um
     assert (u[np.isfinite(res.height_um)] >= 0).all()
-    peak = res.features[0]["peak_px"]
-    assert u[peak[1], peak[0]] == pytest.approx(res.features[0]["peak_u_um"])
+    # The peak's U: the peak pixel's, or more where another pixel's |h| + U of the
+    # feature (the one feature: U > 0) reaches higher, as the true summit may lie there.
+    f = res.features[0]
+    peak = f["peak_px"]
+    on = np.isfinite(res.height_um) & (u > 0)
+    reach = (np.abs(res.height_um[on]) + u[on]).max() - f["peak_height_um"]
+    assert f["peak_u_um"] == pytest.approx(max(u[peak[1], peak[0]], reach))
     assert u[0, 0] == 0.0
     for m in (res.valid, res.ambiguous):
         assert m.shape == (640, 800) and m.dtype == np.bool_

@@ -332,7 +332,7 @@ impl ReconstructJob {
             let cal = a.calibration_u.as_ref();
             let global = budget.calibration_u_theta_deg;
             let u_cal = |t: f64| cal.map_or(global, |c| c.residuals.u_theta_deg(t));
-            feature_uncertainty(&mut features, &r.label, budget, &u_cal, u_um);
+            feature_uncertainty(&mut features, &r.label, &h, budget, &u_cal, u_um);
             unknown_where_aliased(
                 &mut features,
                 &r.label,
@@ -538,12 +538,17 @@ fn apply_feet(
     }
 }
 
-/// Each feature's U of its peak (at the peak pixel), volume (U summed over the
-/// footprint) and contact angle (the calibration's band `u_cal_deg` at θ = twice the
+/// Each feature's U of its peak, volume (U summed over the footprint) and contact
+/// angle (the calibration's band `u_cal_deg` at θ = twice the
 /// angle, the rim's noise over √n, and for a rim mean the dead zone).
+///
+/// The peak's U is the peak pixel's, or more where another pixel's |h| + U reaches
+/// higher: the true summit may lie there (a flat top read as flat, whose highest
+/// point the dead zone hides; an apex between pixels).
 fn feature_uncertainty(
     features: &mut [FeatureSummary],
     label: &[u32],
+    h_um: &Grid<f64>,
     b: &UncertaintyBudget,
     u_cal_deg: &dyn Fn(f64) -> f64,
     u_um: &mut Grid<f64>,
@@ -565,7 +570,13 @@ fn feature_uncertainty(
     }
     // One pass over the frame for every feature.
     let (mut vol_u, mut n) = (vec![0.0; n_labels], vec![0usize; n_labels]);
-    for (x, &l) in u_um.data_mut().iter_mut().zip(label) {
+    // The highest |h − base| + U of each feature (heights from its base, as its peak).
+    let mut reach = vec![f64::NEG_INFINITY; n_labels];
+    let mut base = vec![0.0; n_labels];
+    for f in features.iter() {
+        base[f.label] = f.base_height_um;
+    }
+    for ((x, &l), h) in u_um.data_mut().iter_mut().zip(label).zip(h_um.data()) {
         let l = l as usize;
         if l == 0 || l >= n_labels || !x.is_finite() {
             continue;
@@ -575,10 +586,19 @@ fn feature_uncertainty(
         }
         vol_u[l] += *x * area_um2;
         n[l] += 1;
+        if h.is_finite() {
+            reach[l] = reach[l].max((h - base[l]).abs() + *x);
+        }
     }
     for f in features.iter_mut() {
         let k_peak = f.peak_px[1] * nx + f.peak_px[0];
-        f.peak_u_um = u_um.data().get(k_peak).copied().filter(|v| v.is_finite());
+        let top = reach.get(f.label).map_or(0.0, |r| r - f.peak_height_um);
+        f.peak_u_um = u_um
+            .data()
+            .get(k_peak)
+            .copied()
+            .filter(|v| v.is_finite())
+            .map(|u| u.max(top));
         f.volume_u_um3 = Some(vol_u[f.label]);
         // About the perimeter of a disk of the footprint's area.
         let rim_n = (4.0 * std::f64::consts::PI * n[f.label] as f64)
