@@ -194,8 +194,8 @@ fn a_hue_that_turns_too_fast_to_unwrap_is_flagged() {
 /// A droplet too small for the pixel size (base radius 40 µm, contact angle 2.5°, at
 /// 4.7 µm pixels: the hue turns about half a turn per pixel everywhere on it) read as
 /// about 20 specks of 0.003–0.018 µm for its 0.87 µm, with status ok and no warning.
-/// Now the frame warns, the specks (which hold or touch its undersampled pixels) have
-/// no U, and the field's U is absent.
+/// Now the frame warns, the specks (which hold or touch its undersampled pixels), or
+/// the one feature its apex seeds, have no U, and the field's U is absent.
 #[test]
 fn a_droplet_too_small_to_sample_is_not_reported_as_flat() {
     let dir = tempfile::tempdir().unwrap();
@@ -210,7 +210,12 @@ fn a_droplet_too_small_to_sample_is_not_reported_as_flat() {
     ));
     let s = summary(&out);
     assert_eq!(s["status"], "warning", "{e}");
-    assert!(e.contains("read as level background"), "{e}");
+    // Read as flat specks beside undersampled background, or as one feature whose
+    // branch inside its rim is unknown: either way undersampled, and said so.
+    assert!(
+        e.contains("read as level background") || e.contains("too fast to unwrap"),
+        "{e}"
+    );
     assert!(s["iso_u"].is_null());
     let features = s["features"].as_array().unwrap();
     assert!(!features.is_empty());

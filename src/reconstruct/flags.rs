@@ -30,12 +30,16 @@ fn aliased_counts(
     warnings: &mut Vec<String>,
 ) -> Vec<usize> {
     let mut n = vec![0usize; features.len()];
+    let (nx, ny) = (a.theta_deg.nx(), a.theta_deg.ny());
+    // A contact line's own pixels straddle the flat and the rim's slope: their hue is
+    // a mix that steps by anything, so they tell nothing of sampling.
+    let line = |l: usize| features.get(l).is_some_and(|f| f.contact_line.is_some());
     for &k in &a.aliased_px {
-        if let Some(c) = (label[k] as usize)
-            .checked_sub(1)
-            .and_then(|l| n.get_mut(l))
-        {
-            *c += 1;
+        let Some(l) = (label[k] as usize).checked_sub(1) else {
+            continue;
+        };
+        if !(line(l) && near_background(k, label, nx, ny)) {
+            n[l] += 1;
         }
     }
     use crate::reconstruct::huemap::{ALIAS_MIN_PX, ALIAS_WRAPPED_STEP_DEG};
@@ -44,7 +48,6 @@ fn aliased_counts(
     let flat_px = background_aliased(a, label);
     let flat = flat_px.len();
     // A speck next to such a flat pixel is a piece of the same unsampled feature.
-    let (nx, ny) = (a.theta_deg.nx(), a.theta_deg.ny());
     let mut touching = vec![false; features.len()];
     for q in flat_px
         .iter()
@@ -75,6 +78,25 @@ fn aliased_counts(
         ));
     }
     n
+}
+
+/// How far into a feature a contact line's mixed pixels reach, pixels (the rim pixel
+/// and the blur of the optics inside it).
+const LINE_BAND_PX: usize = 2;
+
+/// Whether pixel `k` lies within [`LINE_BAND_PX`] 4-steps of the level background.
+fn near_background(k: usize, label: &[u32], nx: usize, ny: usize) -> bool {
+    let (x, y, r) = ((k % nx) as isize, (k / nx) as isize, LINE_BAND_PX as isize);
+    (-r..=r).any(|dy| {
+        (-(r - dy.abs())..=r - dy.abs()).any(|dx| {
+            let (qx, qy) = (x + dx, y + dy);
+            qx >= 0
+                && qy >= 0
+                && (qx as usize) < nx
+                && (qy as usize) < ny
+                && label[qy as usize * nx + qx as usize] == 0
+        })
+    })
 }
 
 /// The aliased pixels that read as level background, where they are
@@ -133,6 +155,11 @@ pub(crate) fn frame_warnings(a: &AngleInput) -> Vec<String> {
             } else {
                 String::new()
             }
+        ));
+    }
+    if let Some(n) = a.invalid_px.get("UnknownBranch").filter(|n| **n > 0) {
+        warnings.push(format!(
+            "{n} pixels inside a contact line have no flat top or apex the hue could start from: which hue turn they are on cannot be told from one image, so they have no angle and the heights around them no uncertainty; check the part for a sloped plateau inside a droplet's rim, or pin a known height with --reference X,Y,H_UM"
         ));
     }
     warnings

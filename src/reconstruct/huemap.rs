@@ -9,7 +9,8 @@
 //! bucket queue of whole degrees), each taking the
 //! branch `w + 360k` nearest to the mean of its already unwrapped 4-neighbours, those
 //! across a jump of the hue left out (a contact line: the flat next to a rim slope
-//! several hue turns up, whose hue tells nothing about the rim's branch). The
+//! several hue turns up, whose hue tells nothing about the rim's branch; inside a
+//! contact line with no flat top, the apex seeds, [`crate::reconstruct::branch`]). The
 //! unwrapped u maps to θ through the calibration's dense table; u within the dead-zone
 //! tolerance maps to θ = 0 (flat), u beyond the calibrated range is masked.
 //!
@@ -25,6 +26,7 @@
 use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
+use crate::reconstruct::branch::aliased;
 use crate::reconstruct::lap;
 use crate::reconstruct::regions::{
     box_mask, box_pixels, components8, flood_from_outside, grown, neighbours4, on_frame, patch4,
@@ -47,6 +49,9 @@ pub enum Invalid {
     OutOfRange = 4,
     /// Not connected to the background through readable pixels.
     Unreached = 5,
+    /// Inside a contact line with no flat top or apex to start the hue from: which
+    /// hue turn it is on cannot be told (`branch`).
+    UnknownBranch = 6,
 }
 
 /// Pixel selection thresholds (full-scale units).
@@ -87,62 +92,7 @@ pub struct AngleMap {
     pub aliased_px: Vec<usize>,
 }
 
-/// The largest step of the unwrapped hue descent between 4-neighbours outside the dead
-/// zone that the unwrapping can resolve, degrees: half a turn (Nyquist). A larger step
-/// means that one of the two pixels is not on the branch nearest the other's: the hue
-/// changes too fast for the pixel size, or a branch is wrong. (A surface just past the
-/// limit everywhere can alias consistently, every step read as a little under half a
-/// turn the other way; one image cannot tell that from a true step.)
-pub const ALIAS_STEP_DEG: f64 = 180.0;
-
-/// The largest step of the *wrapped* hue descent between 4-neighbours outside the dead
-/// zone that is surely sampled, degrees: beyond it a step may be one of more than half
-/// a turn the other way (a surface just past the limit reads as steps a little under
-/// half a turn, or as flat). A few such steps occur where a well-sampled surface comes
-/// close to the limit (a steep hue at a Gaussian's apex); [`ALIAS_MIN_PX`] of them
-/// make a region undersampled.
-pub const ALIAS_WRAPPED_STEP_DEG: f64 = 150.0;
-
-/// Aliased pixels a feature (or the flat background) must hold to be flagged.
-pub const ALIAS_MIN_PX: usize = 16;
-
-/// The aliased pixels of the boxes (see the module doc): readable pixels outside the
-/// dead zone on both sides of a step of the unwrapped u larger than [`ALIAS_STEP_DEG`]
-/// or of the wrapped descent `wv` larger than [`ALIAS_WRAPPED_STEP_DEG`].
-fn aliased(
-    u: &[f32],
-    wv: &[f32],
-    reason: &[Invalid],
-    tol: f32,
-    boxes: &[[usize; 4]],
-    nx: usize,
-) -> Vec<usize> {
-    let readable = |k: usize| reason[k] == Invalid::None && wv[k].is_finite();
-    let outside_dead = |k: usize| wv[k] >= tol && wv[k] <= 360.0 - tol;
-    let live = |k: usize| readable(k) && u[k] >= tol;
-    let mut out = Vec::new();
-    for b in boxes {
-        for k in box_pixels(*b, nx) {
-            let (x, y) = (k % nx, k / nx);
-            let steps = [(x < b[2]).then(|| k + 1), (y < b[3]).then(|| k + nx)];
-            for q in steps.into_iter().flatten() {
-                let unwrapped = live(k) && live(q) && ((u[k] - u[q]).abs() as f64) > ALIAS_STEP_DEG;
-                let d = (wv[k] - wv[q]).abs().rem_euclid(360.0);
-                let wrapped = readable(k)
-                    && readable(q)
-                    && outside_dead(k)
-                    && outside_dead(q)
-                    && (d.min(360.0 - d) as f64) > ALIAS_WRAPPED_STEP_DEG;
-                if unwrapped || wrapped {
-                    out.extend([k, q]);
-                }
-            }
-        }
-    }
-    out.sort_unstable();
-    out.dedup();
-    out
-}
+pub use crate::reconstruct::branch::{ALIAS_MIN_PX, ALIAS_STEP_DEG, ALIAS_WRAPPED_STEP_DEG};
 
 /// The per-pixel part of the hue map: thresholds, the calibration's hue origin and the
 /// dead-zone tolerance, all in the units the pixel loop uses (full scale, degrees).
@@ -330,7 +280,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             }
         }
     }
-    let patches = dead_zone_patches(&zero_mask, &wv, &u, reached, &boxes, nx, ny);
+    let patches = dead_zone_patches(&zero_mask, &wv, &u, reached.clone(), &boxes, nx, ny);
     // A patch on the frame border where the hue starts is level background cut by the
     // frame (a corner of a frame filled by a feature): it seeds like the background.
     for p in &patches.frame_flats {
@@ -365,8 +315,21 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     // The seeds-only state, kept for a regrow: only the boxes' pixels (u is not used
     // outside them), not a copy of the frame.
     let box_px = || boxes.iter().flat_map(|&b| box_pixels(b, nx));
-    let seeds_only: Option<Vec<f32>> =
-        (!interior.is_empty()).then(|| box_px().map(|k| u[k]).collect());
+    let seeds_only: Vec<f32> = box_px().map(|k| u[k]).collect();
+    let reseed = |u: &mut Vec<f32>, extra: &[(usize, f32)]| {
+        for (k, v) in box_px().zip(&seeds_only) {
+            u[k] = *v;
+        }
+        for patch in &interior {
+            for &k in patch {
+                u[k] = start_value(wv[k]);
+            }
+        }
+        for &(k, v) in extra {
+            u[k] = v;
+        }
+        grow(u);
+    };
     grow(&mut u);
     // Regions the background cannot reach (cut off by unreadable pixels, e.g. slopes
     // beyond the filter's edge) start from their own interior patches.
@@ -383,21 +346,37 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         grow(&mut u);
     }
     let impossible = -(30.0f32.max(10.0 * tol));
-    if let Some(saved) = seeds_only
-        && box_px().any(|k| u[k] < impossible)
-    {
-        for (k, v) in box_px().zip(saved) {
-            u[k] = v;
+    if !interior.is_empty() && box_px().any(|k| u[k] < impossible) {
+        reseed(&mut u, &[]);
+    }
+    // Still below 0 inside a contact line whose top is too small to read as flat: the
+    // apexes seed (`branch`); what stays impossible gets no angle.
+    // Each grows alone over what the background flood did not reach around it (the
+    // feature inside its contact line): the background's branch must not come in.
+    let apexes = crate::reconstruct::branch::apex_seeds(&u, &wv, impossible, tol, &boxes, nx, ny);
+    let mut seen = vec![false; n];
+    for (k0, start) in apexes {
+        if !seen[k0] {
+            let region = patch4(k0, nx, ny, &mut seen, |q| in_box[q] && !reached[q]);
+            crate::reconstruct::branch::regrow_from(&mut u, &wv, &region, (k0, start), nx);
         }
-        for patch in &interior {
-            for &k in patch {
-                u[k] = start_value(wv[k]);
-            }
+    }
+    let mut unknown: Vec<usize> = Vec::new();
+    for k in box_px() {
+        if u[k] < impossible && reason[k] == Invalid::None {
+            reason[k] = Invalid::UnknownBranch;
+            unknown.push(k);
         }
-        grow(&mut u);
     }
     lap(&mut t, "unwrapping");
-    let aliased_px = aliased(&u, &wv, &reason, tol, &boxes, nx);
+    // Their branch is unknown: every height whose path crosses them may be off by
+    // whole turns, as where the hue aliases.
+    let mut aliased_px = aliased(&u, &wv, &reason, tol, &boxes, nx);
+    if !unknown.is_empty() {
+        aliased_px.extend(unknown);
+        aliased_px.sort_unstable();
+        aliased_px.dedup();
+    }
     let (_, u_max) = cal.u_range_deg();
     // θ per pixel; the reason is updated in place (unreached, out of range). θ starts
     // as untouched zero pages: the readable background outside every box (most of a
@@ -596,7 +575,14 @@ const JUMP_SLACK_DEG: f64 = 45.0;
 /// takes the branch `w + 360k` nearest to the mean of its unwrapped 4-neighbours. Only
 /// pixels inside `in_box` grow.
 #[inline(never)]
-fn grow(u: &mut [f32], wv: &[f32], in_box: &[bool], boxes: &[[usize; 4]], nx: usize, ny: usize) {
+pub(crate) fn grow(
+    u: &mut [f32],
+    wv: &[f32],
+    in_box: &[bool],
+    boxes: &[[usize; 4]],
+    nx: usize,
+    ny: usize,
+) {
     let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); 181];
     let mut lowest = 181usize;
     let push = |k: usize, u: &[f32], buckets: &mut Vec<Vec<u32>>, lowest: &mut usize| {

@@ -4,6 +4,8 @@
 //! * [`input`] – angle fields (TIFF, CSV, `.npy`) and pixel sizes with units.
 //! * [`angles`] – the input (file or in memory) → θ with its pixel size and invalid pixels.
 //! * [`huemap`] – image → θ through the calibration, with spatial hue unwrapping.
+//! * [`branch`] – where the unwrapped hue's branch may be wrong (aliasing, contact
+//!   lines with no flat top).
 //! * [`validity`] – over-range and invalid pixels, and what they mean for heights.
 //! * [`ambiguity`] – where one image cannot decide the surface, and how much depends
 //!   on it.
@@ -22,6 +24,7 @@
 
 pub mod ambiguity;
 pub mod angles;
+pub mod branch;
 pub mod contact;
 pub mod feet;
 pub mod flags;
