@@ -10,7 +10,11 @@
 //! a 4-neighbour of the same feature in ring r − 1; the rings' spacing along the
 //! normal is max(|cos φ|, |sin φ|) pixels for a rim at angle φ to the pixel grid (one
 //! on a straight rim, 1/√2 on a diagonal one), read from the direction of θ's
-//! gradient at every rim pixel. Ring 0 is left out of the fit: its pixels straddle
+//! gradient at every rim pixel. Beyond the rim, rings are w pixel rings wide, w the
+//! slope's length α/α′ over [`RING_TAIL_PX`] (a straight line through rings of one
+//! pixel first): the four rings then span the same share of the tail whatever the
+//! pixel size, where rings of one pixel on fine pixels see too little of its bend for
+//! the noise. Ring 0 is left out of the fit: its pixels straddle
 //! the dead zone's threshold and the flat. A quadratic α ≈ a + b·t + c·t²/2 (α the tan
 //! of the inclination, t inward) through the mean slopes of rings 1 … 4 gives, at the
 //! middle of its span, the shape κ = c·α/α′² (α′ = b + c·t, both there). Every tail of
@@ -37,6 +41,15 @@ use crate::grid::{Grid, neighbours4};
 
 /// How many rings inside the rim the slope profile is read from.
 pub const RINGS: usize = 5;
+
+/// The slope's length α/α′ (pixels, mid-span) a ring of one pixel is made for: a
+/// tail longer than this is read in rings [`ring_width`] pixels wide, so that the four
+/// rings span the same share of it whatever the pixel size (on fine pixels, rings of
+/// one pixel see too little of the tail's bend for the noise).
+pub const RING_TAIL_PX: f64 = 9.0;
+
+/// The widest ring, pixels.
+pub const MAX_RING_WIDTH: usize = 6;
 
 /// How many sectors around its centroid a rim's spread is read from.
 pub const SECTORS: usize = 8;
@@ -73,6 +86,8 @@ struct Rings {
     area_px: usize,
     inv_spacing: f64,
     n_dir: usize,
+    /// Pixel rings per ring (1 … [`MAX_RING_WIDTH`]).
+    width: usize,
 }
 
 /// Every feature's [`Foot`] (index = label, 0 unused), from the angles (θ, degrees),
@@ -81,8 +96,15 @@ struct Rings {
 pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f64) -> Vec<Foot> {
     let px_um = theta_deg.pixel_um();
     let a_d = (dead_deg.to_radians() / 2.0).tan();
-    rings(theta_deg, h_um, label)
-        .iter()
+    let depth = pixel_rings(label, theta_deg.nx(), theta_deg.ny());
+    let first = rings(theta_deg, h_um, label, &depth, &[]);
+    let width: Vec<usize> = first.iter().map(|r| ring_width(&r[0])).collect();
+    let rims = if width.iter().all(|&w| w == 1) {
+        first
+    } else {
+        rings(theta_deg, h_um, label, &depth, &width)
+    };
+    rims.iter()
         .enumerate()
         .map(|(l, rims)| {
             let r = &rims[0];
@@ -96,8 +118,10 @@ pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f6
             let h_rim_um = r.h_rim_um / r.n_h.max(1) as f64;
             let cap_um = a_rim * (r.area_px as f64 / std::f64::consts::PI).sqrt() * px_um;
             let (foot_um, u_um) = match tail_um(r, px_um) {
-                Some((f, ell_px)) if f > 0.0 && f <= cap_um => {
-                    let model = MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell_px * ell_px));
+                Some((f, ell_px, _)) if f > 0.0 && f <= cap_um => {
+                    // ℓ in rings: four rings follow a bend over so many of them.
+                    let ell = ell_px / r.width as f64;
+                    let model = MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell * ell));
                     (f, spread_um(&rims[1..], px_um, f).hypot(model * f))
                 }
                 _ => (0.5 * cap_um, 0.5 * cap_um / 3f64.sqrt()),
@@ -117,7 +141,7 @@ fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
     let v: Vec<f64> = sectors
         .iter()
         .filter_map(|s| tail_um(s, px_um))
-        .map(|(f, _)| f)
+        .map(|(f, _, _)| f)
         .collect();
     if v.len() * 2 < sectors.len() {
         return 0.5 * foot_um;
@@ -127,15 +151,18 @@ fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
     (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
 }
 
-/// The rim's height above the flat from the fitted tail, µm, and its bending length
-/// ℓ = α′/α″ mid-span, pixels (∞ where α″ ≤ 0; None where the fit cannot read it).
-fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64)> {
+/// The rim's height above the flat from the fitted tail, µm, its bending length
+/// ℓ = α′/α″ and its slope's length α/α′, both mid-span, pixels (ℓ ∞ where α″ ≤ 0;
+/// None where the fit cannot read it).
+fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64, f64)> {
     if r.n[1..].iter().any(|&n| n < 3) || r.n_dir == 0 {
         return None;
     }
     let spacing_px = r.n_dir as f64 / r.inv_spacing;
-    // Least squares in (a, b, c/2) at t = i·spacing, weighted by the rings' counts.
-    let t = |i: usize| i as f64 * spacing_px;
+    // Least squares in (a, b, c/2) at each ring's mean distance from the rim (ring i
+    // of width w holds the pixel rings (i − 1)·w + 1 … i·w), weighted by its count.
+    let w = r.width as f64;
+    let t = |i: usize| ((i as f64 - 1.0) * w + (w + 1.0) / 2.0) * spacing_px;
     let (mut m, mut v) = (nalgebra::Matrix3::zeros(), nalgebra::Vector3::zeros());
     for i in 1..RINGS {
         let row = nalgebra::Vector3::new(1.0, t(i), t(i) * t(i));
@@ -143,14 +170,47 @@ fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64)> {
         v += row * r.alpha[i];
     }
     let beta = m.try_inverse()? * v;
-    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1))).map(|(f, ell)| (f * px_um, ell))
+    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1))).map(|(f, ell, len)| (f * px_um, ell, len))
+}
+
+/// The ring width for a rim read with rings of one pixel: its slope's length α/α′
+/// (a straight line through the rings' mean slopes, robust where the curvature is
+/// lost in the noise) over [`RING_TAIL_PX`], rounded, 1 … [`MAX_RING_WIDTH`] (1 where
+/// the slope does not rise inward).
+fn ring_width(r: &Rings) -> usize {
+    if r.n[1..].iter().any(|&n| n < 3) || r.n_dir == 0 {
+        return 1;
+    }
+    let spacing_px = r.n_dir as f64 / r.inv_spacing;
+    let (mut sw, mut st, mut sa, mut stt, mut sta) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 1..RINGS {
+        let (w, t, a) = (
+            r.n[i] as f64,
+            i as f64 * spacing_px,
+            r.alpha[i] / r.n[i] as f64,
+        );
+        (sw, st, sa, stt, sta) = (
+            sw + w,
+            st + w * t,
+            sa + w * a,
+            stt + w * t * t,
+            sta + w * t * a,
+        );
+    }
+    let slope = (sw * sta - st * sa) / (sw * stt - st * st);
+    let len = sa / sw / slope;
+    if len.is_finite() && len > 0.0 {
+        ((len / RING_TAIL_PX).round() as usize).clamp(1, MAX_RING_WIDTH)
+    } else {
+        1
+    }
 }
 
 /// The rim's height (pixels × slope) from the quadratic's (a, b, c/2): the family's
 /// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`, and
-/// α′/α″ there, pixels (∞ where α″ ≤ 0; None where the slope or its rise is not
-/// positive, κ ≥ 1.8, or anything is NaN).
-fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<(f64, f64)> {
+/// α′/α″ and α/α′ there, pixels (∞ where α″ ≤ 0; None where the slope or its rise is
+/// not positive, κ ≥ 1.8, or anything is NaN).
+fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<(f64, f64, f64)> {
     let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
     let (alpha, slope) = (a + b * tc_px + c * tc_px * tc_px / 2.0, b + c * tc_px);
     if alpha.is_nan() || slope.is_nan() || alpha <= 0.0 || slope <= 0.0 {
@@ -162,7 +222,11 @@ fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<(f64, f64)> {
     }
     let gained = a * tc_px + b * tc_px * tc_px / 2.0 + c * tc_px.powi(3) / 6.0;
     let bend_px = if c > 0.0 { slope / c } else { f64::INFINITY };
-    Some((alpha * alpha / (slope * (2.0 - kappa)) - gained, bend_px))
+    Some((
+        alpha * alpha / (slope * (2.0 - kappa)) - gained,
+        bend_px,
+        alpha / slope,
+    ))
 }
 
 /// 1 / max(|cos φ|, |sin φ|) for the direction φ of θ's central-difference gradient
@@ -177,28 +241,45 @@ fn inverse_spacing(t: &[f64], k: usize, nx: usize, ny: usize) -> Option<f64> {
     (norm > 0.0 && norm.is_finite()).then(|| norm / gx.abs().max(gy.abs()))
 }
 
-/// The [`Rings`] of every label: the whole rim, then its [`SECTORS`] sectors.
-fn rings(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32]) -> Vec<[Rings; SECTORS + 1]> {
-    let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
-    let (t, h) = (theta_deg.data(), h_um.data());
-    let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
-    // Ring 0: a 4-neighbour on the background; ring r: one in ring r − 1, same label.
+/// Every pixel's pixel ring: 0 on the rim (a 4-neighbour on the background), r for a
+/// 4-neighbour of the same label in ring r − 1, up to 1 + (RINGS − 1)·MAX_RING_WIDTH
+/// (u8::MAX beyond, and on the background): a breadth-first search from the rims.
+fn pixel_rings(label: &[u32], nx: usize, ny: usize) -> Vec<u8> {
+    let deepest = (1 + (RINGS - 1) * MAX_RING_WIDTH) as u8;
     let mut ring = vec![u8::MAX; nx * ny];
+    let mut queue = std::collections::VecDeque::new();
     for k in 0..nx * ny {
         if label[k] > 0 && neighbours4(k, nx, ny).any(|q| label[q] == 0) {
             ring[k] = 0;
+            queue.push_back(k);
         }
     }
-    for r in 1..RINGS as u8 {
-        for k in 0..nx * ny {
-            if label[k] > 0
-                && ring[k] == u8::MAX
-                && neighbours4(k, nx, ny).any(|q| ring[q] == r - 1 && label[q] == label[k])
-            {
-                ring[k] = r;
+    while let Some(k) = queue.pop_front() {
+        if ring[k] >= deepest {
+            continue;
+        }
+        for q in neighbours4(k, nx, ny) {
+            if label[q] == label[k] && ring[q] == u8::MAX {
+                ring[q] = ring[k] + 1;
+                queue.push_back(q);
             }
         }
     }
+    ring
+}
+
+/// The [`Rings`] of every label: the whole rim, then its [`SECTORS`] sectors, with
+/// `width[label]` pixel rings per ring (1 where `width` is shorter).
+fn rings(
+    theta_deg: &Grid<f64>,
+    h_um: &Grid<f64>,
+    label: &[u32],
+    depth: &[u8],
+    width: &[usize],
+) -> Vec<[Rings; SECTORS + 1]> {
+    let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
+    let (t, h) = (theta_deg.data(), h_um.data());
+    let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
     // Every label's centroid, for its sectors.
     let mut centre = vec![[0.0f64; 3]; n_labels];
     for (k, &l) in label.iter().enumerate() {
@@ -207,7 +288,15 @@ fn rings(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32]) -> Vec<[Rings; 
         c[1] += (k / nx) as f64;
         c[2] += 1.0;
     }
-    let mut out = vec![[Rings::default(); SECTORS + 1]; n_labels];
+    let mut out: Vec<[Rings; SECTORS + 1]> = (0..n_labels)
+        .map(|l| {
+            let w = width.get(l).copied().unwrap_or(1).max(1);
+            [Rings {
+                width: w,
+                ..Rings::default()
+            }; SECTORS + 1]
+        })
+        .collect();
     for k in 0..nx * ny {
         let l = label[k] as usize;
         if l == 0 {
@@ -216,8 +305,14 @@ fn rings(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32]) -> Vec<[Rings; 
         let c = centre[l];
         let phi = ((k / nx) as f64 - c[1] / c[2]).atan2((k % nx) as f64 - c[0] / c[2]);
         let sector = 1 + ((phi / std::f64::consts::TAU + 0.5) * SECTORS as f64) as usize % SECTORS;
+        let d = depth[k] as usize;
+        let ring = if d == 0 || d == u8::MAX as usize {
+            d
+        } else {
+            (d - 1) / out[l][0].width + 1
+        };
         for i in [0, sector] {
-            add_pixel(&mut out[l][i], k, ring[k] as usize, t, h, nx, ny);
+            add_pixel(&mut out[l][i], k, ring, t, h, nx, ny);
         }
     }
     out
@@ -332,6 +427,38 @@ mod tests {
                     assert!(f.u_um < 0.5 * truth, "{name} at {px} µm: {f:?} vs {truth}");
                 }
             }
+        }
+    }
+
+    /// On fine pixels four rings of one pixel see too little of a Gaussian's bend for
+    /// the noise (θ noise 0.0017° RMS per pixel, as a camera image's): at 2 µm the
+    /// fit's curvature came out beyond the family and the foot was guessed (± 70 %).
+    /// Wider rings read it.
+    #[test]
+    fn a_gaussian_tail_on_fine_noisy_pixels_is_read_not_guessed() {
+        let (_, tail) = tails().swap_remove(2);
+        for px in [1.0, 2.0] {
+            let (theta, h, label) = disk(&tail, px);
+            let n = theta.nx();
+            // Uniform in ±0.003° from a fixed hash of the pixel (SplitMix64's finaliser).
+            let noise = |k: usize| {
+                let mut z = (k as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                z ^= z >> 31;
+                0.003 * ((z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
+            };
+            let noisy = Grid::from_fn_par(n, n, px, |x, y| {
+                let t = *theta.get(x, y);
+                if t > 0.0 { t + noise(y * n + x) } else { t }
+            });
+            let f = feet(&noisy, &h, &label, 0.12)[1];
+            let truth = tail.2;
+            assert!(
+                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                "{px} µm: {f:?} vs {truth}"
+            );
+            assert!(f.u_um < 0.3 * truth, "{px} µm: {f:?} vs {truth}");
         }
     }
 
