@@ -141,6 +141,7 @@ fn masked_pixels_stay_nan_and_never_spread() {
                 &grid,
                 &HeightParams {
                     flat_theta_deg: 0.0,
+                    dead_zone_theta_deg: 0.0,
                     solver: s.as_ref(),
                     polarity: &pol,
                     margin_px: 2,

@@ -55,6 +55,7 @@ pub fn run() {
                 &am.theta_deg,
                 &HeightParams {
                     flat_theta_deg: 0.0,
+                    dead_zone_theta_deg: 0.0,
                     solver: solver.as_ref(),
                     polarity: &pol,
                     margin_px: 2,

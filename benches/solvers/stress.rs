@@ -170,6 +170,7 @@ fn masked(c: &Case, frac: f64, solver: &str) -> (f64, usize) {
         &grid,
         &HeightParams {
             flat_theta_deg: 0.0,
+            dead_zone_theta_deg: 0.0,
             solver: s.as_ref(),
             polarity: &pol,
             margin_px: 2,

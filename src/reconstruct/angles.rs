@@ -172,6 +172,16 @@ pub(crate) struct AngleInput {
     pub calibration_u: Option<CalibrationU>,
 }
 
+impl AngleInput {
+    /// θ under which slopes read as flat, degrees: the calibration's dead zone for an
+    /// image, the flat threshold for an angle field.
+    pub(crate) fn dead_zone_deg(&self) -> f64 {
+        self.calibration_u
+            .as_ref()
+            .map_or(self.flat_deg, |c| c.dead_zone_theta_deg)
+    }
+}
+
 /// What a calibration says about the θ it gives.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationU {

@@ -29,7 +29,11 @@
 //! [`MODEL_U_REL`] model term (the Gaussian's deviation, the spacing's reading, the
 //! extrapolation to the rim), larger for a tail only a few pixels long
 //! ([`SHARP_TAIL_PX2`]); the unit tests put linear, exponential and Gaussian tails on
-//! 2, 4.7 and 9.4 µm pixels, and the coverage bench checks the simulated scenes. The
+//! 2, 4.7 and 9.4 µm pixels, and the coverage bench checks the simulated scenes.
+//! Where the rim's slope is over [`WIDE_FOOT_SHARE`] of the feature's largest (a low
+//! bump, its rim near its steepest circle), the slope inside cannot tell the tail: the
+//! foot is taken uniform between the family's height and that of an exponential fall
+//! from the rim (κ at least 1). The
 //! solver already put the rim
 //! pixels a step above their flat neighbours: the correction is the rim's height less
 //! their mean solved |h| (never below 0), which keeps the step from being counted
@@ -50,6 +54,13 @@ pub const RING_TAIL_PX: f64 = 9.0;
 
 /// The widest ring, pixels.
 pub const MAX_RING_WIDTH: usize = 6;
+
+/// Where the rim's slope is more than this share of the feature's largest, the dead
+/// zone has swallowed the tail's bend (a low bump whose rim lies near its steepest
+/// circle): the slope inside the rim no longer tells how the tail goes on, which may
+/// be anything from the family's fit to an exponential fall, and the foot is taken
+/// between the two.
+pub const WIDE_FOOT_SHARE: f64 = 0.3;
 
 /// How many sectors around its centroid a rim's spread is read from.
 pub const SECTORS: usize = 8;
@@ -86,6 +97,8 @@ struct Rings {
     area_px: usize,
     inv_spacing: f64,
     n_dir: usize,
+    /// The largest α of the feature's pixels.
+    alpha_max: f64,
     /// Pixel rings per ring (1 … [`MAX_RING_WIDTH`]).
     width: usize,
 }
@@ -112,17 +125,25 @@ pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f6
                 return Foot::default();
             }
             let a_rim = r.alpha[0] / r.n[0] as f64;
-            if a_rim >= 3.0 * a_d {
+            if a_rim >= crate::reconstruct::contact::LINE_OVER_FLAT * a_d {
                 return Foot::default();
             }
             let h_rim_um = r.h_rim_um / r.n_h.max(1) as f64;
             let cap_um = a_rim * (r.area_px as f64 / std::f64::consts::PI).sqrt() * px_um;
             let (foot_um, u_um) = match tail_um(r, px_um) {
-                Some((f, ell_px, _)) if f > 0.0 && f <= cap_um => {
+                Some((f, ell_px, long)) if f > 0.0 && f <= cap_um => {
+                    // Between the fit and an exponential fall (uniform), where the
+                    // rim is near the feature's steepest slope.
+                    let (f, range) = if a_rim > WIDE_FOOT_SHARE * r.alpha_max {
+                        let long = long.min(cap_um);
+                        ((f + long) / 2.0, (long - f).max(0.0) / 12f64.sqrt())
+                    } else {
+                        (f, 0.0)
+                    };
                     // ℓ in rings: four rings follow a bend over so many of them.
                     let ell = ell_px / r.width as f64;
-                    let model = MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell * ell));
-                    (f, spread_um(&rims[1..], px_um, f).hypot(model * f))
+                    let model = (MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell * ell)) * f).max(range);
+                    (f, spread_um(&rims[1..], px_um, f).hypot(model))
                 }
                 _ => (0.5 * cap_um, 0.5 * cap_um / 3f64.sqrt()),
             };
@@ -152,8 +173,9 @@ fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
 }
 
 /// The rim's height above the flat from the fitted tail, µm, its bending length
-/// ℓ = α′/α″ and its slope's length α/α′, both mid-span, pixels (ℓ ∞ where α″ ≤ 0;
-/// None where the fit cannot read it).
+/// ℓ = α′/α″ mid-span, pixels (∞ where α″ ≤ 0), and the height were the tail to fall
+/// no faster than exponentially from there (κ at least 1), µm; None where the fit
+/// cannot read it.
 fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64, f64)> {
     if r.n[1..].iter().any(|&n| n < 3) || r.n_dir == 0 {
         return None;
@@ -170,7 +192,8 @@ fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64, f64)> {
         v += row * r.alpha[i];
     }
     let beta = m.try_inverse()? * v;
-    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1))).map(|(f, ell, len)| (f * px_um, ell, len))
+    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1)))
+        .map(|(f, ell, long)| (f * px_um, ell, long * px_um))
 }
 
 /// The ring width for a rim read with rings of one pixel: its slope's length α/α′
@@ -207,9 +230,9 @@ fn ring_width(r: &Rings) -> usize {
 }
 
 /// The rim's height (pixels × slope) from the quadratic's (a, b, c/2): the family's
-/// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`, and
-/// α′/α″ and α/α′ there, pixels (∞ where α″ ≤ 0; None where the slope or its rise is
-/// not positive, κ ≥ 1.8, or anything is NaN).
+/// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`;
+/// α′/α″ there, pixels (∞ where α″ ≤ 0); the same height with κ at least 1 (None
+/// where the slope or its rise is not positive, κ ≥ 1.8, or anything is NaN).
 fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<(f64, f64, f64)> {
     let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
     let (alpha, slope) = (a + b * tc_px + c * tc_px * tc_px / 2.0, b + c * tc_px);
@@ -222,11 +245,8 @@ fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<(f64, f64, f64)>
     }
     let gained = a * tc_px + b * tc_px * tc_px / 2.0 + c * tc_px.powi(3) / 6.0;
     let bend_px = if c > 0.0 { slope / c } else { f64::INFINITY };
-    Some((
-        alpha * alpha / (slope * (2.0 - kappa)) - gained,
-        bend_px,
-        alpha / slope,
-    ))
+    let height = |k: f64| alpha * alpha / (slope * (2.0 - k)) - gained;
+    Some((height(kappa), bend_px, height(kappa.max(1.0))))
 }
 
 /// 1 / max(|cos φ|, |sin φ|) for the direction φ of θ's central-difference gradient
@@ -321,10 +341,15 @@ fn rings(
 /// Adds pixel `k` (in ring `ring`) to a rim's sums.
 fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], nx: usize, ny: usize) {
     r.area_px += 1;
-    if !t[k].is_finite() || ring >= RINGS {
+    if !t[k].is_finite() {
         return;
     }
-    r.alpha[ring] += (t[k] / 2.0).to_radians().tan();
+    let alpha = (t[k] / 2.0).to_radians().tan();
+    r.alpha_max = r.alpha_max.max(alpha);
+    if ring >= RINGS {
+        return;
+    }
+    r.alpha[ring] += alpha;
     r.n[ring] += 1;
     if ring == 0 && h[k].is_finite() {
         r.h_rim_um += h[k].abs();
@@ -353,8 +378,13 @@ mod tests {
     /// A disk of radius 60 px with the tail's slope and heights (the ideal solve: 0 at
     /// the edge, as if the reference plane ran to it).
     fn disk(tail: &Tail, px: f64) -> (Grid<f64>, Grid<f64>, Vec<u32>) {
-        let n = 141;
-        let s_um = |x: usize, y: usize| (60.0 - (x as f64 - 70.0).hypot(y as f64 - 70.0)) * px;
+        disk_of(tail, px, 60)
+    }
+
+    /// The same on a disk of radius `r` px.
+    fn disk_of(tail: &Tail, px: f64, r: usize) -> (Grid<f64>, Grid<f64>, Vec<u32>) {
+        let (n, c) = (2 * r + 21, (r + 10) as f64);
+        let s_um = |x: usize, y: usize| (r as f64 - (x as f64 - c).hypot(y as f64 - c)) * px;
         let label: Vec<u32> = (0..n * n)
             .map(|k| u32::from(s_um(k % n, k / n) > 0.0))
             .collect();
@@ -366,15 +396,22 @@ mod tests {
         (theta, h, label)
     }
 
-    fn tails() -> Vec<(&'static str, Tail)> {
-        let (a0, g, l, sigma) = (0.0015, 5e-5, 20.0, 150.0);
-        // A Gaussian bump's tail from 3.2σ off its centre, scaled to slope a0 there.
-        let r_e = 3.2 * sigma;
+    /// A Gaussian bump's tail from `r_e` off its centre, scaled to slope `a0` there.
+    fn gaussian(a0: f64, sigma: f64, r_e: f64) -> Tail {
         let gauss_h = move |s: f64| {
             let r = r_e - s;
             a0 * sigma * sigma / r_e * (-(r * r - r_e * r_e) / (2.0 * sigma * sigma)).exp()
         };
         let foot = gauss_h(0.0);
+        (
+            Box::new(move |s| gauss_h(s) * (r_e - s) / sigma / sigma),
+            Box::new(move |s| gauss_h(s) - foot),
+            foot,
+        )
+    }
+
+    fn tails() -> Vec<(&'static str, Tail)> {
+        let (a0, g, l, sigma) = (0.0015, 5e-5, 20.0, 150.0);
         vec![
             (
                 "linear",
@@ -392,14 +429,7 @@ mod tests {
                     a0 * l,
                 ),
             ),
-            (
-                "gaussian",
-                (
-                    Box::new(move |s| gauss_h(s) * (r_e - s) / sigma / sigma),
-                    Box::new(move |s| gauss_h(s) - foot),
-                    foot,
-                ),
-            ),
+            ("gaussian", gaussian(a0, sigma, 3.2 * sigma)),
         ]
     }
 
@@ -459,6 +489,27 @@ mod tests {
                 "{px} µm: {f:?} vs {truth}"
             );
             assert!(f.u_um < 0.3 * truth, "{px} µm: {f:?} vs {truth}");
+        }
+    }
+
+    /// A low bump whose rim (where the slope reaches the dead zone's) lies at 1.7σ, near
+    /// its steepest circle: the slope inside bends the wrong way to tell the tail, and
+    /// the family's fit read the foot 50 % short with a u of 5 %. Now the foot lies
+    /// between the fit and an exponential fall, u the half-range over √3 (38 % of the
+    /// foot at 2 µm: wide, as the image cannot tell the tail; bounded by half).
+    #[test]
+    fn a_rim_near_the_steepest_slope_gets_the_foot_between_the_fits() {
+        let r_e = 1.7 * 150.0;
+        let tail = gaussian(0.0015, 150.0, r_e);
+        for px in [2.0, 4.7] {
+            let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
+            let f = feet(&theta, &h, &label, 0.12)[1];
+            let truth = tail.2;
+            assert!(
+                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                "{px} µm: {f:?} vs {truth}"
+            );
+            assert!(f.u_um < 0.5 * truth, "{px} µm: {f:?} vs {truth}");
         }
     }
 

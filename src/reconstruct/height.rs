@@ -15,7 +15,7 @@
 use crate::grid::Grid;
 use crate::reconstruct::ambiguity;
 use crate::reconstruct::contact::{
-    ContactAngleMethod, ContactLineSummary, contact_result, rim_mean_deg,
+    ContactAngleMethod, ContactLineSummary, LINE_OVER_FLAT, contact_result, rim_mean_deg,
 };
 pub use crate::reconstruct::pins::Pin;
 use crate::reconstruct::pins::{PatchGeom, PinTarget, apply_pins};
@@ -150,6 +150,10 @@ pub enum HeightError {
 pub struct HeightParams<'a> {
     /// θ at or below which a pixel is flat, degrees.
     pub flat_theta_deg: f64,
+    /// θ under which slopes read as flat (an image's calibration dead zone; an angle
+    /// field's flat threshold), degrees: a rim under [`LINE_OVER_FLAT`] times its slope
+    /// is a foot, not a contact line.
+    pub dead_zone_theta_deg: f64,
     /// Solver.
     pub solver: &'a dyn HeightSolver,
     /// Polarity of a feature, given its label and pixel list.
@@ -492,6 +496,7 @@ fn solve_feature(
     let sign = if pol == Polarity::Dent { -1.0 } else { 1.0 };
     let base_um = base.map_or(0.0, |b| b.1);
     let flat_slope = (p.flat_theta_deg.max(0.0).to_radians() / 2.0).tan();
+    let dead_slope = (p.dead_zone_theta_deg.max(p.flat_theta_deg).to_radians() / 2.0).tan();
     let patch = PatchGeom {
         x0: cx0,
         y0: cy0,
@@ -516,7 +521,12 @@ fn solve_feature(
     let fm2 = FastMarching::new(2, Stencil::Four);
     // One component per patch: this feature's.
     let lines = if p.contact_line {
-        crate::solver::contact::contact_lines(&prob)
+        let steep = |l: &crate::solver::contact::ContactLine| {
+            l.angle.mean_deg.to_radians().tan() >= LINE_OVER_FLAT * dead_slope
+        };
+        let mut lines = crate::solver::contact::contact_lines(&prob);
+        lines.retain(steep);
+        lines
     } else {
         Vec::new()
     };
@@ -667,6 +677,7 @@ mod tests {
             theta,
             &HeightParams {
                 flat_theta_deg: 0.0,
+                dead_zone_theta_deg: 0.0,
                 solver: s.as_ref(),
                 polarity: &|_, _| Polarity::Bump,
                 margin_px: 2,

@@ -318,10 +318,7 @@ impl ReconstructJob {
                 ));
             }
         }
-        let dead_deg = a
-            .calibration_u
-            .as_ref()
-            .map_or(a.flat_deg, |c| c.dead_zone_theta_deg);
+        let dead_deg = a.dead_zone_deg();
         let feet = crate::reconstruct::feet::feet(&a.theta_deg, &r.height_um, &r.label, dead_deg);
         let mut u = self.uncertainty_stage(a, solver, &r, &feet)?;
         let mut features = r.features;
@@ -381,6 +378,7 @@ impl ReconstructJob {
             &theta,
             &HeightParams {
                 flat_theta_deg: a.flat_deg,
+                dead_zone_theta_deg: a.dead_zone_deg(),
                 solver,
                 polarity: &polarity,
                 margin_px: 2,
