@@ -269,7 +269,7 @@ pub(crate) fn no_level_message(a: &AngleInput) -> String {
         String::new()
     };
     format!(
-        "{}: no level reference (h = 0) found: {seen}{exposure}; check that the part is level (a tilted plate reads one θ everywhere) and that the frame shows some flat background",
+        "{}: no level reference (h = 0) found: {seen}{exposure}; check that the part is level (a tilted plate reads one θ everywhere), that the frame shows some flat background, and that an sRGB-encoded image (most cameras' JPEG and PNG output) is read with --srgb",
         a.input
     )
 }
