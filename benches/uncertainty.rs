@@ -1,12 +1,14 @@
 //! Monte Carlo coverage of the expanded uncertainty (issue #15), the full table for
 //! BENCHMARKS.md: `cargo build --release && cargo bench --bench uncertainty`. Each
-//! shipped scene is rendered by the real `simulate` binary five times, each with its
+//! shipped scene (and those of `calib-data/scenes/coverage/`: fine and coarse pixels,
+//! low bumps, droplets, beads, merged bumps) is rendered by the real `simulate` binary five times, each with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
 //! `gonio-calibrate --simulate --seed 100+i`); per scene: the share of valid feature
 //! pixels whose true height lies within ±U, the peaks within their ±U, and the median
 //! U against the median actual error (targets: 95 % ± 3 % of pixels and of peaks,
-//! median U ≤ 3 × median error). The peaks outside their ±U are listed.
+//! median U ≤ 3 × median error). The peaks outside their ±U are listed; features
+//! flagged as undersampled (no U) are counted apart.
 
 use oneshot_brdf::io::image::read_f32_tiff;
 use oneshot_brdf::reconstruct::uncertainty::Coverage;
@@ -30,9 +32,9 @@ fn run(bin: &str, args: &[&str]) {
 fn main() {
     let dir = std::env::temp_dir().join(format!("unc-bench-{}", std::process::id()));
     println!(
-        "| scene | pixels | pixel coverage % | peaks covered | median abs error µm | median U µm | U / error |"
+        "| scene | pixels | pixel coverage % | peaks covered | flagged (no U) | median abs error µm | median U µm | U / error |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     let mut missed = Vec::new();
     std::fs::create_dir_all(&dir).unwrap();
     let calibs: Vec<String> = (1..=EXPOSURES.len())
@@ -50,21 +52,29 @@ fn main() {
         ("inspection-mix", &["--dent", "655,427"][..]),
         ("convex-37um", &[][..]),
         ("paper-trig-1deg", &[][..]),
+        ("coverage/fine-2um", &[][..]),
+        ("coverage/low-bumps", &[][..]),
+        ("coverage/merged", &[][..]),
+        ("coverage/beads", &[][..]),
+        ("coverage/caps", &[][..]),
+        ("coverage/coarse-9um", &[][..]),
+        ("coverage/coarse-caps", &[][..]),
     ] {
+        let tag = scene.replace('/', "-");
         let mut cov = Coverage::default();
-        let (mut peaks, mut peaks_ok) = (0usize, 0usize);
+        let (mut peaks, mut peaks_ok, mut flagged) = (0usize, 0usize, 0usize);
         for (i, (exposure, calib)) in EXPOSURES.iter().zip(&calibs).enumerate() {
             let seed = i + 1;
             let (s, r) = (
-                dir.join(format!("{scene}-s{seed}")),
-                dir.join(format!("{scene}-r{seed}")),
+                dir.join(format!("{tag}-s{seed}")),
+                dir.join(format!("{tag}-r{seed}")),
             );
             let mut json: serde_json::Value = serde_json::from_str(
                 &std::fs::read_to_string(format!("calib-data/scenes/{scene}.json")).unwrap(),
             )
             .unwrap();
             json["camera"] = serde_json::json!({ "exposure": exposure });
-            let file = dir.join(format!("{scene}-{seed}.json"));
+            let file = dir.join(format!("{tag}-{seed}.json"));
             std::fs::write(&file, json.to_string()).unwrap();
             let seed = seed.to_string();
             run(
@@ -93,11 +103,11 @@ fn main() {
             for f in sum["features"].as_array().unwrap() {
                 let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
                 let t = truth.get(x, y).abs() as f64;
+                if f["aliased_px"] != 0 {
+                    flagged += 1;
+                    continue;
+                }
                 peaks += 1;
-                assert_eq!(
-                    f["aliased_px"], 0,
-                    "{scene} seed {seed}: reads as aliased (no U): {f}"
-                );
                 let (p, pu) = (
                     f["peak_height_um"].as_f64().unwrap(),
                     f["peak_u_um"].as_f64().unwrap(),
@@ -114,7 +124,7 @@ fn main() {
         let (e, u) = cov.medians_um();
         let n = cov.pixels;
         println!(
-            "| {scene} | {n} | {:.1} | {peaks_ok}/{peaks} | {e:.4} | {u:.4} | {:.2} |",
+            "| {scene} | {n} | {:.1} | {peaks_ok}/{peaks} | {flagged} | {e:.4} | {u:.4} | {:.2} |",
             100.0 * cov.share(),
             u / e
         );
