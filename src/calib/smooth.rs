@@ -20,7 +20,7 @@
 //!    are reported: an honest check of the calibration that can fail.
 //! 5. For the curve's own error (the band of [`crate::calib::band`]) the chosen one is
 //!    cross-validated once more with runs of [`WIDE_RUN`] consecutive samples held out,
-//!    the run's middle sample predicted: a gap twice as wide as step 3's, so the two
+//!    the run's middle sample predicted: a gap twice as wide as step 4's, so the two
 //!    tell how fast the error falls with the sample spacing.
 //!
 //! Units: θ and u in degrees.
@@ -78,9 +78,9 @@ pub struct Smoothed {
     pub block: usize,
     /// The Whittaker penalty on u over θ (0: none).
     pub lambda: f64,
-    /// Held-out residuals θ − fit(u) per sample (cross-validation of this block).
+    /// Held-out residuals θ − fit(u) per sample (cross-validation of the chosen smoothing).
     pub heldout_deg: Vec<f64>,
-    /// The wide cross-validation's residuals (step 4 of the module doc): the middle
+    /// The wide cross-validation's residuals (step 5 of the module doc): the middle
     /// sample of each held-out run, NaN for the others.
     pub heldout_wide_deg: Vec<f64>,
 }
@@ -153,7 +153,8 @@ fn rms(v: &[f64]) -> f64 {
 }
 
 /// Fits the samples with a given block size, or the cross-validated best of [`BLOCKS`]
-/// when `block` is `None`.
+/// and [`PENALTIES`] when `block` is `None` (penalties only where θ increases strictly,
+/// as the smoother needs).
 pub fn smooth_fit(
     s: &Samples,
     block: Option<usize>,
@@ -169,6 +170,7 @@ pub fn smooth_fit(
             )
             .chain(BLOCKS[1..].iter().map(|&b| plain(b)))
             .filter(|m| s.theta_deg.len() >= 4 * m.block * FOLDS)
+            .filter(|m| m.lambda == 0.0 || s.theta_deg.windows(2).all(|p| p[1] > p[0]))
             .collect(),
     };
     let candidates = if candidates.is_empty() {

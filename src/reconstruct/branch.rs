@@ -1,19 +1,21 @@
 //! What the unwrapped hue's branches tell, after [`crate::reconstruct::huemap`]'s
 //! growth: where a branch may be wrong.
 //!
-//! * *Aliasing* ([`aliased`]): unwrapping needs the hue to change by less than half a
+//! * *Aliasing* (`aliased`): unwrapping needs the hue to change by less than half a
 //!   turn between neighbouring pixels (Nyquist); a larger step of the unwrapped u, or
 //!   of the wrapped descent, between pixels outside the dead zone means a branch may
 //!   be off by whole turns (1.09° of θ on the paper's filter).
-//! * *Impossible branches* ([`apex_seeds`]): inside a contact line the hue tells
+//! * *Impossible branches* (`apex_seeds`): inside a contact line the hue tells
 //!   nothing about the branch (the rim is several turns above the flat next to it), so
 //!   the growth from the background can carry the flat's branch inside, which shows as
 //!   u well below 0. A droplet's flat top seeds the right branch; where the top is too
 //!   small to read as flat (a steep, small cap), each such region's lowest pixel, its
 //!   apex, seeds instead, when its wrapped descent reads as the hue just starting
 //!   (under [`APEX_MAX_DEG`]), and the region inside the contact line grows again
-//!   from it alone ([`regrow_from`]); a region left on an impossible branch gets no
-//!   angle (`Invalid::UnknownBranch`) and counts as aliased.
+//!   from it and the flat tops there alone (`regrow_from`). Pixels left on
+//!   an impossible branch get no angle (`Invalid::UnknownBranch`) and count as
+//!   aliased: their feature is flagged, its U unknown (the rest of the region may sit
+//!   on the same wrong turn).
 //!
 //! Hue descents in degrees; pixel indices row-major.
 
@@ -83,8 +85,8 @@ pub(crate) fn aliased(
 
 /// One seed per 4-connected region of box pixels whose u is below `impossible`: its
 /// lowest pixel, where its wrapped descent `wv` reads from the dead zone's `tol` below
-/// 0 to [`APEX_MAX_DEG`] (the apex of a cap whose flat top is too small to read);
-/// `(pixel, u)` pairs.
+/// 0 to [`APEX_MAX_DEG`] and its four neighbours are readable (the apex of a cap whose
+/// flat top is too small to read, or a pixel near it); `(pixel, u)` pairs.
 pub(crate) fn apex_seeds(
     u: &[f32],
     wv: &[f32],
@@ -109,7 +111,11 @@ pub(crate) fn apex_seeds(
                 .expect("a region has its first pixel");
             // The descent as the growth starts it: just below 360 is just below 0.
             let start = if wv[k] > 180.0 { wv[k] - 360.0 } else { wv[k] };
-            if (-tol..APEX_MAX_DEG).contains(&start) {
+            // Not the inner edge of a region around unreadable pixels (a ring whose apex
+            // lies beyond them, on a turn of its own): all four neighbours readable.
+            let inside = crate::grid::neighbours4(k, nx, ny).count() == 4
+                && crate::grid::neighbours4(k, nx, ny).all(|q| wv[q].is_finite());
+            if inside && (-tol..APEX_MAX_DEG).contains(&start) {
                 out.push((k, start));
             }
         }
@@ -117,13 +123,14 @@ pub(crate) fn apex_seeds(
     out
 }
 
-/// Unwraps `region` (pixel indices) again from one seed `(pixel, u)` alone, on the
-/// region's bounding window: nothing outside the region takes part.
+/// Unwraps `region` (pixel indices) again from its `seeds` `(pixel, u)` alone, on the
+/// region's bounding window: nothing outside the region takes part; readable pixels
+/// they do not reach get −∞ (impossible).
 pub(crate) fn regrow_from(
     u: &mut [f32],
     wv: &[f32],
     region: &[usize],
-    seed: (usize, f32),
+    seeds: &[(usize, f32)],
     nx: usize,
 ) {
     let win = region.iter().fold([usize::MAX, usize::MAX, 0, 0], |b, &k| {
@@ -145,10 +152,19 @@ pub(crate) fn regrow_from(
         .flat_map(|y| &wv[(win[1] + y) * nx + win[0]..][..w])
         .copied()
         .collect();
-    lu[local(seed.0)] = seed.1;
+    for &(k, v) in seeds {
+        lu[local(k)] = v;
+    }
     crate::reconstruct::huemap::grow(&mut lu, &lw, &lin, &[[0, 0, w - 1, h - 1]], w, h);
+    // A readable pixel the seeds cannot reach (past unreadable ones) keeps no branch:
+    // −∞, impossible, so it gets no angle rather than its old, wrong one.
     for &k in region {
-        u[k] = lu[local(k)];
+        let v = lu[local(k)];
+        u[k] = if v.is_nan() && wv[k].is_finite() {
+            f32::NEG_INFINITY
+        } else {
+            v
+        };
     }
 }
 
@@ -158,12 +174,12 @@ mod tests {
 
     #[test]
     fn each_impossible_region_seeds_its_lowest_pixel_where_the_hue_starts() {
-        let (nx, ny) = (8, 3);
+        let (nx, ny) = (8, 4);
         // Three regions below −30: the first's lowest pixel reads w = 10 (an apex), the
         // second's w = 300 (not where the hue starts: no seed), the third's 359 (just
-        // below 0, in the dead zone: an apex).
+        // below 0, in the dead zone: an apex). Where a neighbour of each lowest pixel is
+        // unreadable (the inner edge of a ring around unreadable pixels), none seeds.
         let mut u = vec![0.0f32; nx * ny];
-        let mut wv = vec![200.0f32; nx * ny];
         for (k, v) in [
             (9, -400.0),
             (10, -700.0),
@@ -173,10 +189,17 @@ mod tests {
         ] {
             u[k] = v;
         }
-        wv[10] = 10.0;
-        wv[14] = 300.0;
-        wv[20] = 359.0;
-        let seeds = apex_seeds(&u, &wv, -30.0, 1.5, &[[0, 0, nx - 1, ny - 1]], nx, ny);
-        assert_eq!(seeds, vec![(10, 10.0), (20, -1.0)]);
+        for (holes, expected) in [(false, vec![(10, 10.0), (20, -1.0)]), (true, vec![])] {
+            let mut wv = vec![60.0; nx * ny];
+            wv[10] = 10.0;
+            wv[14] = 300.0;
+            wv[20] = 359.0;
+            if holes {
+                wv[2] = f32::NAN;
+                wv[28] = f32::NAN;
+            }
+            let seeds = apex_seeds(&u, &wv, -30.0, 1.5, &[[0, 0, nx - 1, ny - 1]], nx, ny);
+            assert_eq!(seeds, expected, "holes: {holes}");
+        }
     }
 }

@@ -19,8 +19,8 @@ use crate::grid::Grid;
 use crate::reconstruct::regions::neighbours4;
 use crate::solver::contact::{ContactLine, Rim};
 
-/// A rim is a contact line only where its slope is at least this many times the flat
-/// threshold's: just above it, the dead zone has cut a foot that falls to zero (a low
+/// A rim is a contact line only where its slope is at least this many times the dead
+/// zone's: just above it, the dead zone has cut a foot that falls to zero (a low
 /// bump whose largest slope is a few times the threshold looks like a jump relative to
 /// that slope), which [`crate::reconstruct::feet`] corrects instead.
 pub const LINE_OVER_FLAT: f64 = 3.0;

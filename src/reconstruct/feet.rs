@@ -47,7 +47,7 @@ use crate::grid::{Grid, neighbours4};
 pub const RINGS: usize = 5;
 
 /// The slope's length α/α′ (pixels, mid-span) a ring of one pixel is made for: a
-/// tail longer than this is read in rings [`ring_width`] pixels wide, so that the four
+/// tail longer than this is read in rings `ring_width` pixels wide, so that the four
 /// rings span the same share of it whatever the pixel size (on fine pixels, rings of
 /// one pixel see too little of the tail's bend for the noise).
 pub const RING_TAIL_PX: f64 = 9.0;

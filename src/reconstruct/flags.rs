@@ -33,12 +33,18 @@ fn aliased_counts(
     let (nx, ny) = (a.theta_deg.nx(), a.theta_deg.ny());
     // A contact line's own pixels straddle the flat and the rim's slope: their hue is
     // a mix that steps by anything, so they tell nothing of sampling.
+    // A pixel with no θ among them is one whose branch is unknown (huemap): one flags
+    // its feature.
     let line = |l: usize| features.get(l).is_some_and(|f| f.contact_line.is_some());
+    let mut unknown = vec![false; features.len()];
     for &k in &a.aliased_px {
-        let Some(l) = (label[k] as usize).checked_sub(1) else {
+        let Some(l) = (label[k] as usize).checked_sub(1).filter(|l| *l < n.len()) else {
             continue;
         };
-        if !(line(l) && near_background(k, label, nx, ny)) {
+        if !a.theta_deg.data()[k].is_finite() {
+            unknown[l] = true;
+            n[l] += 1;
+        } else if !(line(l) && near_background(k, label, nx, ny)) {
             n[l] += 1;
         }
     }
@@ -64,7 +70,10 @@ fn aliased_counts(
         *c = (*c).max(usize::from(*t));
     }
     let min = if flat > 0 { 1 } else { ALIAS_MIN_PX };
-    n.iter_mut().filter(|c| **c < min).for_each(|c| *c = 0);
+    n.iter_mut()
+        .zip(&unknown)
+        .filter(|(c, u)| **c < min && !**u)
+        .for_each(|(c, _)| *c = 0);
     let px_um = a.theta_deg.pixel_um();
     for (f, &c) in features.iter().zip(&n).filter(|(_, c)| **c > 0) {
         warnings.push(format!(

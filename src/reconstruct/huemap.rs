@@ -288,6 +288,16 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
             u[k] = start_value(wv[k]);
         }
     }
+    // What the patches seed: level background cut by the frame (an apex's regrow must
+    // not run over it) and the flat tops inside (they seed the regrow with the apex).
+    let mut frame_flat = vec![false; n];
+    for &k in patches.frame_flats.iter().flatten() {
+        frame_flat[k] = true;
+    }
+    let mut flat_top = vec![false; n];
+    for &k in patches.interior.iter().flatten() {
+        flat_top[k] = true;
+    }
     let interior = patches.interior;
     lap(&mut t, "seeds and patches");
     // No background at all (nothing outside the boxes, nothing reached) and no patch
@@ -297,7 +307,8 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     let any_reached = boxes
         .iter()
         .any(|&b| box_pixels(b, nx).any(|k| !u[k].is_nan()));
-    if !background_outside && !any_reached && interior.is_empty() {
+    let every_flat_seeds = !background_outside && !any_reached && interior.is_empty();
+    if every_flat_seeds {
         for &b in &boxes {
             for k in box_pixels(b, nx) {
                 if zero_mask[k] {
@@ -315,21 +326,8 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
     // The seeds-only state, kept for a regrow: only the boxes' pixels (u is not used
     // outside them), not a copy of the frame.
     let box_px = || boxes.iter().flat_map(|&b| box_pixels(b, nx));
-    let seeds_only: Vec<f32> = box_px().map(|k| u[k]).collect();
-    let reseed = |u: &mut Vec<f32>, extra: &[(usize, f32)]| {
-        for (k, v) in box_px().zip(&seeds_only) {
-            u[k] = *v;
-        }
-        for patch in &interior {
-            for &k in patch {
-                u[k] = start_value(wv[k]);
-            }
-        }
-        for &(k, v) in extra {
-            u[k] = v;
-        }
-        grow(u);
-    };
+    let seeds_only: Option<Vec<f32>> =
+        (!interior.is_empty()).then(|| box_px().map(|k| u[k]).collect());
     grow(&mut u);
     // Regions the background cannot reach (cut off by unreadable pixels, e.g. slopes
     // beyond the filter's edge) start from their own interior patches.
@@ -346,19 +344,44 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         grow(&mut u);
     }
     let impossible = -(30.0f32.max(10.0 * tol));
-    if !interior.is_empty() && box_px().any(|k| u[k] < impossible) {
-        reseed(&mut u, &[]);
+    if let Some(saved) = seeds_only
+        && box_px().any(|k| u[k] < impossible)
+    {
+        for (k, v) in box_px().zip(saved) {
+            u[k] = v;
+        }
+        for patch in &interior {
+            for &k in patch {
+                u[k] = start_value(wv[k]);
+            }
+        }
+        grow(&mut u);
     }
-    // Still below 0 inside a contact line whose top is too small to read as flat: the
-    // apexes seed (`branch`); what stays impossible gets no angle.
-    // Each grows alone over what the background flood did not reach around it (the
-    // feature inside its contact line): the background's branch must not come in.
-    let apexes = crate::reconstruct::branch::apex_seeds(&u, &wv, impossible, tol, &boxes, nx, ny);
+    // Still below 0 inside a contact line (its top too small to read as flat, or the
+    // background's branch came in before the top's): the apexes seed (`branch`), with
+    // the flat tops there, over what the background flood did not reach around them
+    // (the feature inside its contact line) and nothing else, so that the background's
+    // branch cannot come in. What stays impossible gets no angle.
+    let apexes = if every_flat_seeds {
+        Vec::new()
+    } else {
+        crate::reconstruct::branch::apex_seeds(&u, &wv, impossible, tol, &boxes, nx, ny)
+    };
     let mut seen = vec![false; n];
     for (k0, start) in apexes {
         if !seen[k0] {
-            let region = patch4(k0, nx, ny, &mut seen, |q| in_box[q] && !reached[q]);
-            crate::reconstruct::branch::regrow_from(&mut u, &wv, &region, (k0, start), nx);
+            let region = patch4(k0, nx, ny, &mut seen, |q| {
+                in_box[q] && !reached[q] && !frame_flat[q]
+            });
+            let seeds: Vec<(usize, f32)> = std::iter::once((k0, start))
+                .chain(
+                    region
+                        .iter()
+                        .filter(|&&k| flat_top[k])
+                        .map(|&k| (k, start_value(wv[k]))),
+                )
+                .collect();
+            crate::reconstruct::branch::regrow_from(&mut u, &wv, &region, &seeds, nx);
         }
     }
     let mut unknown: Vec<usize> = Vec::new();

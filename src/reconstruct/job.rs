@@ -319,7 +319,15 @@ impl ReconstructJob {
             }
         }
         let dead_deg = a.dead_zone_deg();
-        let feet = crate::reconstruct::feet::feet(&a.theta_deg, &r.height_um, &r.label, dead_deg);
+        let mut feet =
+            crate::reconstruct::feet::feet(&a.theta_deg, &r.height_um, &r.label, dead_deg);
+        // A feature solved from its contact line has no swallowed foot (the two stages
+        // judge a rim's steepness from different pixels; the line's fit decides).
+        for f in r.features.iter().filter(|f| f.contact_line.is_some()) {
+            if let Some(foot) = feet.get_mut(f.label) {
+                *foot = crate::reconstruct::feet::Foot::default();
+            }
+        }
         let mut u = self.uncertainty_stage(a, solver, &r, &feet)?;
         let mut features = r.features;
         let mut h = r.height_um;
