@@ -5,6 +5,9 @@
 //!   turn between neighbouring pixels (Nyquist); a larger step of the unwrapped u, or
 //!   of the wrapped descent, between pixels outside the dead zone means a branch may
 //!   be off by whole turns (1.09° of θ on the paper's filter).
+//! * *Where the hue starts* (`dead_zone_patches`): the dead-zone patches inside a
+//!   feature around which the descent rises on every side (an apex, a droplet's flat
+//!   top), which seed the growth as the background does.
 //! * *Impossible branches* (`apex_seeds`): inside a contact line the hue tells
 //!   nothing about the branch (the rim is several turns above the flat next to it), so
 //!   the growth from the background can carry the flat's branch inside, which shows as
@@ -20,7 +23,7 @@
 //! Hue descents in degrees; pixel indices row-major.
 
 use crate::reconstruct::huemap::Invalid;
-use crate::reconstruct::regions::{box_pixels, patch4};
+use crate::reconstruct::regions::{box_pixels, neighbours4, on_frame, patch4};
 
 /// The largest wrapped descent (degrees) an apex seed may read: the hue just past the
 /// dead zone (θ under about 0.4° on the paper's filter).
@@ -80,6 +83,60 @@ pub(crate) fn aliased(
     }
     out.sort_unstable();
     out.dedup();
+    out
+}
+
+/// The dead-zone patches (4-connected) inside the boxes that the background flood did
+/// not reach, kept where the hue *starts* (the descent rises on every side: w just
+/// above 0 around it, rarely just below 360, as where u crosses a multiple of 360°).
+pub(crate) struct Patches {
+    /// Such patches on the frame border: level background cut off by a feature that
+    /// fills the frame between them and the rest.
+    pub frame_flats: Vec<Vec<usize>>,
+    /// Such patches inside the frame (an apex, a droplet's flat top): extra seeds.
+    pub interior: Vec<Vec<usize>>,
+}
+
+pub(crate) fn dead_zone_patches(
+    zero_mask: &[bool],
+    wv: &[f32],
+    u: &[f32],
+    mut seen: Vec<bool>,
+    boxes: &[[usize; 4]],
+    nx: usize,
+    ny: usize,
+) -> Patches {
+    let mut out = Patches {
+        frame_flats: Vec::new(),
+        interior: Vec::new(),
+    };
+    for &b in boxes {
+        for s0 in box_pixels(b, nx) {
+            if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
+                continue;
+            }
+            let members = patch4(s0, nx, ny, &mut seen, |q| zero_mask[q]);
+            let (mut above, mut below) = (0usize, 0usize);
+            for &k in &members {
+                for q in neighbours4(k, nx, ny) {
+                    if !zero_mask[q] && wv[q].is_finite() {
+                        if wv[q] < 180.0 {
+                            above += 1
+                        } else {
+                            below += 1
+                        }
+                    }
+                }
+            }
+            if members.len() >= 3 && above >= 3 && below * 20 <= above {
+                if members.iter().any(|&k| on_frame(k, nx, ny)) {
+                    out.frame_flats.push(members);
+                } else {
+                    out.interior.push(members);
+                }
+            }
+        }
+    }
     out
 }
 

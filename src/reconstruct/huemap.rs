@@ -26,10 +26,10 @@
 use crate::calib::fitfile::Calibration;
 use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
-use crate::reconstruct::branch::aliased;
+use crate::reconstruct::branch::{aliased, dead_zone_patches};
 use crate::reconstruct::lap;
 use crate::reconstruct::regions::{
-    box_mask, box_pixels, components8, flood_from_outside, grown, neighbours4, on_frame, patch4,
+    box_mask, box_pixels, components8, flood_from_outside, grown, neighbours4, patch4,
 };
 use rayon::prelude::*;
 
@@ -442,60 +442,6 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),
         aliased_px,
     }
-}
-
-/// The dead-zone patches (4-connected) inside the boxes that the background flood did
-/// not reach, kept where the hue *starts* (the descent rises on every side: w just
-/// above 0 around it, rarely just below 360, as where u crosses a multiple of 360°).
-struct Patches {
-    /// Such patches on the frame border: level background cut off by a feature that
-    /// fills the frame between them and the rest.
-    frame_flats: Vec<Vec<usize>>,
-    /// Such patches inside the frame (an apex, a droplet's flat top): extra seeds.
-    interior: Vec<Vec<usize>>,
-}
-
-fn dead_zone_patches(
-    zero_mask: &[bool],
-    wv: &[f32],
-    u: &[f32],
-    mut seen: Vec<bool>,
-    boxes: &[[usize; 4]],
-    nx: usize,
-    ny: usize,
-) -> Patches {
-    let mut out = Patches {
-        frame_flats: Vec::new(),
-        interior: Vec::new(),
-    };
-    for &b in boxes {
-        for s0 in box_pixels(b, nx) {
-            if seen[s0] || !zero_mask[s0] || !u[s0].is_nan() {
-                continue;
-            }
-            let members = patch4(s0, nx, ny, &mut seen, |q| zero_mask[q]);
-            let (mut above, mut below) = (0usize, 0usize);
-            for &k in &members {
-                for q in neighbours4(k, nx, ny) {
-                    if !zero_mask[q] && wv[q].is_finite() {
-                        if wv[q] < 180.0 {
-                            above += 1
-                        } else {
-                            below += 1
-                        }
-                    }
-                }
-            }
-            if members.len() >= 3 && above >= 3 && below * 20 <= above {
-                if members.iter().any(|&k| on_frame(k, nx, ny)) {
-                    out.frame_flats.push(members);
-                } else {
-                    out.interior.push(members);
-                }
-            }
-        }
-    }
-    out
 }
 
 /// Quality-guided growth of `u` (NaN: still to unwrap) over the features' boxes: boxes
