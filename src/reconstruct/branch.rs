@@ -170,8 +170,8 @@ pub(crate) fn apex_seeds(
             let start = if wv[k] > 180.0 { wv[k] - 360.0 } else { wv[k] };
             // Not the inner edge of a region around unreadable pixels (a ring whose apex
             // lies beyond them, on a turn of its own): all four neighbours readable.
-            let inside = crate::grid::neighbours4(k, nx, ny).count() == 4
-                && crate::grid::neighbours4(k, nx, ny).all(|q| wv[q].is_finite());
+            let inside = neighbours4(k, nx, ny).count() == 4
+                && neighbours4(k, nx, ny).all(|q| wv[q].is_finite());
             if inside && (-tol..APEX_MAX_DEG).contains(&start) {
                 out.push((k, start));
             }

@@ -177,10 +177,7 @@ fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
 /// no faster than exponentially from there (κ at least 1), µm; None where the fit
 /// cannot read it.
 fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64, f64)> {
-    if r.n[1..].iter().any(|&n| n < 3) || r.n_dir == 0 {
-        return None;
-    }
-    let spacing_px = r.n_dir as f64 / r.inv_spacing;
+    let spacing_px = spacing_px(r)?;
     // Least squares in (a, b, c/2) at each ring's mean distance from the rim (ring i
     // of width w holds the pixel rings (i − 1)·w + 1 … i·w), weighted by its count.
     let w = r.width as f64;
@@ -196,15 +193,20 @@ fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64, f64)> {
         .map(|(f, ell, long)| (f * px_um, ell, long * px_um))
 }
 
+/// The rings' spacing along the normal, pixels (the rim pixels' mean); None where a
+/// ring past the rim holds under 3 pixels or no rim pixel gave a direction.
+fn spacing_px(r: &Rings) -> Option<f64> {
+    (r.n[1..].iter().all(|&n| n >= 3) && r.n_dir > 0).then(|| r.n_dir as f64 / r.inv_spacing)
+}
+
 /// The ring width for a rim read with rings of one pixel: its slope's length α/α′
 /// (a straight line through the rings' mean slopes, robust where the curvature is
 /// lost in the noise) over [`RING_TAIL_PX`], rounded, 1 … [`MAX_RING_WIDTH`] (1 where
 /// the slope does not rise inward).
 fn ring_width(r: &Rings) -> usize {
-    if r.n[1..].iter().any(|&n| n < 3) || r.n_dir == 0 {
+    let Some(spacing_px) = spacing_px(r) else {
         return 1;
-    }
-    let spacing_px = r.n_dir as f64 / r.inv_spacing;
+    };
     let (mut sw, mut st, mut sa, mut stt, mut sta) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for i in 1..RINGS {
         let (w, t, a) = (
