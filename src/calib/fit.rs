@@ -265,6 +265,13 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
             hysteresis_deg: hysteresis,
             band: vec![],
             repeatability_deg: repeatability,
+            local: live
+                .iter()
+                .map(|r| crate::calib::fitfile::BandPoint {
+                    theta_deg: r.theta_deg,
+                    u_deg: r.residual_deg.abs(),
+                })
+                .collect(),
         },
         noise: Noise {
             hue_sigma_deg: hue_sigma,
@@ -280,6 +287,9 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
     };
 
     fit.residuals.band = crate::calib::band::curve_band(&out, fitted.block);
+    fit.residuals
+        .local
+        .sort_by(|a, b| a.theta_deg.total_cmp(&b.theta_deg));
     Ok(FitOutcome { fit, samples: out })
 }
 

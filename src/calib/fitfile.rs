@@ -17,7 +17,8 @@
 //!                   u_cal(θ), the fitted curve's standard uncertainty per θ bin
 //!                   ([`crate::calib::band`], version 3); version 2 held the held-out
 //!                   RMS per bin there (larger: read as it is, conservatively); version 1
-//!                   has no band (the global held-out RMS stands in)
+//!                   has no band (the global held-out RMS stands in); local[{theta_deg,
+//!                   u_deg}] the in-fit |residual| of every live sample (optional)
 //! noise             {hue_sigma_deg}: median standard error of one sample's hue
 //! system            the system definition the sweep was measured with
 //! camera            camera settings (free-form JSON)
@@ -134,7 +135,15 @@ pub struct Residuals {
     /// (schema 2; with `--repeats` ≥ 2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub repeatability_deg: Option<f64>,
+    /// |θ − fit(u)| of every live sample in θ order (`u_deg` holds the residual): the
+    /// curve's local bias where the sweep was smoothed, with the sample's own noise;
+    /// absent in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub local: Vec<BandPoint>,
 }
+
+/// How many of the sweep's samples around an angle [`Residuals::local_deg`] reads.
+pub const LOCAL_SAMPLES: usize = 3;
 
 /// One point of the calibration's uncertainty band.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -180,6 +189,31 @@ impl Residuals {
             (self.band.iter().map(|b| b.u_deg * b.u_deg).sum::<f64>() / n).sqrt()
         };
         self.with_repeatability(band)
+    }
+
+    /// The curve's local error at `theta_deg` as the sweep's own samples show it: the
+    /// RMS in-fit residual of the [`LOCAL_SAMPLES`] samples nearest in θ, degrees (0
+    /// for a curve through every sample, whose error lies between the samples and is
+    /// common to neighbouring angles); None where the file does not record them.
+    pub fn local_deg(&self, theta_deg: f64) -> Option<f64> {
+        let l = &self.local;
+        if l.len() < LOCAL_SAMPLES {
+            return None;
+        }
+        // Grow the window [lo, hi) from where θ falls by the nearer neighbour.
+        let (mut lo, mut hi) = (l.partition_point(|p| p.theta_deg < theta_deg), 0);
+        hi += lo;
+        while hi - lo < LOCAL_SAMPLES {
+            let below = lo.checked_sub(1).map(|k| theta_deg - l[k].theta_deg);
+            let above = l.get(hi).map(|p| p.theta_deg - theta_deg);
+            match (below, above) {
+                (Some(b), Some(a)) if b <= a => lo -= 1,
+                (Some(_), None) => lo -= 1,
+                _ => hi += 1,
+            }
+        }
+        let w = &l[lo..hi];
+        Some((w.iter().map(|p| p.u_deg * p.u_deg).sum::<f64>() / w.len() as f64).sqrt())
     }
 
     /// What stands in for a band a file does not have (version 1).
@@ -355,6 +389,16 @@ impl FitFile {
                 ));
             }
         }
+        let local = &self.residuals.local;
+        for (k, w) in local.iter().enumerate() {
+            let sorted = k == 0 || w.theta_deg >= local[k - 1].theta_deg;
+            if !(w.theta_deg.is_finite() && w.u_deg.is_finite() && w.u_deg >= 0.0 && sorted) {
+                return Err((
+                    format!("residuals.local point {k}"),
+                    "must be finite with u_deg ≥ 0, in increasing theta_deg".into(),
+                ));
+            }
+        }
         if (self.hue.wrap_period_deg - 360.0).abs() > 1e-9 || self.hue.direction != "decreasing" {
             return Err((
                 "hue".into(),
@@ -491,6 +535,7 @@ mod tests {
                 hysteresis_deg: None,
                 band: vec![],
                 repeatability_deg: None,
+                local: vec![],
             },
             noise: Noise {
                 hue_sigma_deg: 0.01,
@@ -560,6 +605,34 @@ mod tests {
             assert!((c.u_of_theta_deg(c.theta_exact_deg(u).unwrap()) - u).abs() < 1e-6);
         }
         assert!(c.theta_deg(61.0).is_none() && c.theta_deg(-1.0).is_none());
+    }
+
+    #[test]
+    fn the_local_error_is_the_rms_of_the_nearest_samples_and_round_trips() {
+        let mut f = sample();
+        assert_eq!(f.residuals.local_deg(1.0), None, "no samples recorded");
+        f.residuals.local = [
+            (0.2, 0.004),
+            (0.4, 0.0),
+            (0.6, 0.003),
+            (0.8, 0.0),
+            (1.0, 0.0),
+        ]
+        .map(|(theta_deg, u_deg)| BandPoint { theta_deg, u_deg })
+        .to_vec();
+        let back = load_text(&serde_json::to_string(&f).unwrap()).unwrap();
+        assert_eq!(back, f);
+        let rms = |v: [f64; 3]| (v.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
+        let r = &back.residuals;
+        assert!((r.local_deg(0.45).unwrap() - rms([0.004, 0.0, 0.003])).abs() < 1e-15);
+        assert!((r.local_deg(0.0).unwrap() - rms([0.004, 0.0, 0.003])).abs() < 1e-15);
+        assert!((r.local_deg(0.75).unwrap() - rms([0.003, 0.0, 0.0])).abs() < 1e-15);
+        assert_eq!(r.local_deg(5.0), r.local_deg(0.75), "the last three");
+        f.residuals.local.swap(0, 1);
+        let e = load_text(&serde_json::to_string(&f).unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("residuals.local point 1"), "{e}");
     }
 
     #[test]
