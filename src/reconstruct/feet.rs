@@ -32,14 +32,32 @@
 //! 2, 4.7 and 9.4 µm pixels, and the coverage bench checks the simulated scenes.
 //! Where the rim's slope is over [`WIDE_FOOT_SHARE`] of the feature's largest (a low
 //! bump, its rim near its steepest circle), the slope inside cannot tell the tail: the
-//! foot is taken uniform between the family's height and that of an exponential fall
-//! from the rim (κ at least 1). The
+//! foot is taken uniform up to the larger of the family's height and that of an
+//! exponential fall from the rim (κ at least 1), within the bound by the size below,
+//! from the family's height where the slope inside still bends like a tail (α″ > 0),
+//! from none where it bends towards its maximum: there α′ → 0 and both read far too
+//! high (a Gaussian's rim inside √3σ; its foot with the rim at r, 1 … 2.45σ, is σ²/r²
+//! of the size's bound, inside the range). The
 //! solver already put the rim
 //! pixels a step above their flat neighbours: the correction is the rim's height less
 //! their mean solved |h| (never below 0), which keeps the step from being counted
-//! twice. A rim the fit cannot read (too few rings, a slope that does not rise inward,
-//! κ ≥ 1.8) gets at most its slope times the feature's equivalent radius, half of it
-//! ± half. Heights µm, slopes dimensionless, distances pixels then µm.
+//! twice. A feature too small for the rings (a ring past the rim under 3 pixels) has
+//! an unknown foot (u NaN): its own size bounds nothing where it is a speck of noise
+//! on another feature's foot. A rim the fit cannot read otherwise (a slope that does
+//! not rise inward) gets at most its slope times the feature's equivalent radius,
+//! half of it ± half. Heights µm, slopes dimensionless, distances pixels then µm.
+//!
+//! **Noise and calibration.** The whole rim's estimate (κ clamped to 0 … 1.5 there)
+//! is propagated by Monte Carlo (GUM Supplement 1, [`RESAMPLES`] draws): every
+//! ring's mean slope moves by a normal deviate of its standard uncertainty, the
+//! image's θ noise over the ring's pixels
+//! ([`crate::reconstruct::uncertainty::theta_noise_deg`]) with the calibration's
+//! local error at the ring's θ (one error for all its pixels; `u_cal_deg`, from the
+//! sweep's in-fit residuals around that θ). The foot is the draws' median, their
+//! half 68 % interval part of its u: the curvature behind κ is a difference of
+//! differences of the rings, which a calibration off by 0.002° at one ring can
+//! double on a low tail. Where over 16 % of the draws cannot be read, the range of
+//! shapes κ = 0 … 1.5 through a straight line fitted to the rings stands in.
 
 use crate::grid::{Grid, neighbours4};
 
@@ -58,9 +76,17 @@ pub const MAX_RING_WIDTH: usize = 6;
 /// Where the rim's slope is more than this share of the feature's largest, the dead
 /// zone has swallowed the tail's bend (a low bump whose rim lies near its steepest
 /// circle): the slope inside the rim no longer tells how the tail goes on, which may
-/// be anything from the family's fit to an exponential fall, and the foot is taken
-/// between the two.
+/// be anything from a fall at once to an exponential one, and the foot is taken
+/// uniform over that range.
 pub const WIDE_FOOT_SHARE: f64 = 0.3;
+
+/// The largest shape κ a tail is read with (κ → 2 is a power law whose height does
+/// not converge).
+pub const KAPPA_MAX: f64 = 1.8;
+
+/// The steepest tail shape the range of shapes allows: κ = 1.5, a slope falling as
+/// the inverse square of the distance (n = −2), beyond a Lorentzian bump's (κ = 4/3).
+pub const KAPPA_SHAPE_MAX: f64 = 1.5;
 
 /// How many sectors around its centroid a rim's spread is read from.
 pub const SECTORS: usize = 8;
@@ -81,7 +107,8 @@ pub const SHARP_TAIL_PX2: f64 = 4.3;
 pub struct Foot {
     /// The correction the height stage adds to the feature, µm.
     pub correction_um: f64,
-    /// Its standard uncertainty, µm.
+    /// Its standard uncertainty, µm; NaN (unknown) for a feature too small for the
+    /// rings.
     pub u_um: f64,
 }
 
@@ -101,58 +128,113 @@ struct Rings {
     alpha_max: f64,
     /// Pixel rings per ring (1 … [`MAX_RING_WIDTH`]).
     width: usize,
+    /// The rings' summed variance of α from the image's noise.
+    noise_var: [f64; RINGS],
 }
 
 /// Every feature's [`Foot`] (index = label, 0 unused), from the angles (θ, degrees),
 /// the solved heights `h_um` and the dead zone (see the module doc). A steep rim
 /// (three times the dead zone's slope or more: a contact line) has no foot.
-pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f64) -> Vec<Foot> {
+pub fn feet(
+    theta_deg: &Grid<f64>,
+    h_um: &Grid<f64>,
+    label: &[u32],
+    dead_deg: f64,
+    u_cal_deg: &dyn Fn(f64) -> f64,
+) -> Vec<Foot> {
     let px_um = theta_deg.pixel_um();
     let a_d = (dead_deg.to_radians() / 2.0).tan();
     let depth = pixel_rings(label, theta_deg.nx(), theta_deg.ny());
-    let first = rings(theta_deg, h_um, label, &depth, &[]);
+    let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta_deg, label, dead_deg);
+    let first = rings(theta_deg, h_um, label, &depth, &[], noise.data());
     let width: Vec<usize> = first.iter().map(|r| ring_width(&r[0])).collect();
     let rims = if width.iter().all(|&w| w == 1) {
         first
     } else {
-        rings(theta_deg, h_um, label, &depth, &width)
+        rings(theta_deg, h_um, label, &depth, &width, noise.data())
     };
     rims.iter()
         .enumerate()
         .map(|(l, rims)| {
-            let r = &rims[0];
-            if l == 0 || r.n[0] == 0 {
+            if l == 0 || rims[0].n[0] == 0 {
                 return Foot::default();
             }
-            let a_rim = r.alpha[0] / r.n[0] as f64;
-            if a_rim >= crate::reconstruct::contact::LINE_OVER_FLAT * a_d {
-                return Foot::default();
-            }
-            let h_rim_um = r.h_rim_um / r.n_h.max(1) as f64;
-            let cap_um = a_rim * (r.area_px as f64 / std::f64::consts::PI).sqrt() * px_um;
-            let (foot_um, u_um) = match tail_um(r, px_um) {
-                Some((f, ell_px, long)) if f > 0.0 && f <= cap_um => {
-                    // Between the fit and an exponential fall (uniform), where the
-                    // rim is near the feature's steepest slope.
-                    let (f, range) = if a_rim > WIDE_FOOT_SHARE * r.alpha_max {
-                        let long = long.min(cap_um);
-                        ((f + long) / 2.0, (long - f).max(0.0) / 12f64.sqrt())
-                    } else {
-                        (f, 0.0)
-                    };
-                    // ℓ in rings: four rings follow a bend over so many of them.
-                    let ell = ell_px / r.width as f64;
-                    let model = (MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell * ell)) * f).max(range);
-                    (f, spread_um(&rims[1..], px_um, f).hypot(model))
-                }
-                _ => (0.5 * cap_um, 0.5 * cap_um / 3f64.sqrt()),
-            };
-            Foot {
-                correction_um: (foot_um - h_rim_um).max(0.0),
-                u_um,
-            }
+            foot_of(rims, l as u64, a_d, px_um, u_cal_deg)
         })
         .collect()
+}
+
+/// One feature's foot from its whole rim `rims[0]` and its sectors (see the module
+/// doc): the fitted tail's height, read over [`RESAMPLES`] draws of the rings' mean
+/// slopes within their noise and calibration uncertainty (the median, and half the
+/// central 68 % interval as its part of u); the range of tail shapes through the
+/// straight line where the draws cannot be read; and never an uncertainty above the
+/// bound by the feature's size.
+fn foot_of(
+    rims: &[Rings; SECTORS + 1],
+    seed: u64,
+    a_d: f64,
+    px_um: f64,
+    u_cal_deg: &dyn Fn(f64) -> f64,
+) -> Foot {
+    let r = &rims[0];
+    let a_rim = r.alpha[0] / r.n[0] as f64;
+    if a_rim >= crate::reconstruct::contact::LINE_OVER_FLAT * a_d {
+        return Foot::default();
+    }
+    if spacing_px(r).is_none() {
+        // Too small for rings: its own size bounds nothing where it is a speck on
+        // another feature's foot (a noise pixel over the threshold beside a low bump).
+        return Foot {
+            correction_um: 0.0,
+            u_um: f64::NAN,
+        };
+    }
+    let h_rim_um = r.h_rim_um / r.n_h.max(1) as f64;
+    let cap_um = a_rim * (r.area_px as f64 / std::f64::consts::PI).sqrt() * px_um;
+    let sigma = ring_sigma(r, u_cal_deg);
+    // The bound by the size: at most the rim's slope times the equivalent radius.
+    let mut best = (0.5 * cap_um, 0.5 * cap_um / 3f64.sqrt());
+    let mut consider = |(f, u): (f64, f64)| {
+        if f > 0.0 && f <= cap_um && u < best.1 {
+            best = (f, u);
+        }
+    };
+    // Where the rim is near the feature's steepest slope, the slope inside cannot
+    // tell the tail: uniform over the range of tails (see the module doc).
+    let wide = a_rim > WIDE_FOOT_SHARE * r.alpha_max;
+    let range_of = |s: &Rings| {
+        let (f, ell, long) = tail_um(s, px_um, true)?;
+        if !wide {
+            return Some((f, f));
+        }
+        let hi = long.max(f).min(cap_um);
+        // A slope that bends towards its maximum (α″ ≤ 0) is no tail: the fit is
+        // no lower bound.
+        Some((if ell.is_finite() { f.min(hi) } else { 0.0 }, hi))
+    };
+    let estimate = |s: &Rings| range_of(s).map(|(lo, hi)| (lo + hi) / 2.0);
+    let drawn = resampled_um(r, &sigma, seed, &estimate);
+    if let (Some((median, half)), Some((lo, hi)), Some((_, ell_px, _))) =
+        (drawn, range_of(r), tail_um(r, px_um, true))
+    {
+        let (f, range) = ((lo + hi) / 2.0, (hi - lo) / 12f64.sqrt());
+        // The draws' shift from the estimate shows its bias by the noise.
+        let noise = half.hypot(median - f);
+        // ℓ in rings: four rings follow a bend over so many of them.
+        let ell = ell_px / r.width as f64;
+        let model = (MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell * ell)) * f).max(range);
+        let spread = spread_um(&rims[1..], px_um, f);
+        consider((f, spread.hypot(model).hypot(noise)));
+    } else if let Some((lo, hi)) = shape_range_um(r, px_um) {
+        let f = (lo + hi) / 2.0;
+        let spread = spread_um(&rims[1..], px_um, f);
+        consider((f, ((hi - lo) / 12f64.sqrt()).hypot(spread)));
+    }
+    Foot {
+        correction_um: (best.0 - h_rim_um).max(0.0),
+        u_um: best.1,
+    }
 }
 
 /// The standard deviation of the sectors' rim heights (µm): how much the foot under
@@ -161,7 +243,7 @@ pub fn feet(theta_deg: &Grid<f64>, h_um: &Grid<f64>, label: &[u32], dead_deg: f6
 fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
     let v: Vec<f64> = sectors
         .iter()
-        .filter_map(|s| tail_um(s, px_um))
+        .filter_map(|s| tail_um(s, px_um, false))
         .map(|(f, _, _)| f)
         .collect();
     if v.len() * 2 < sectors.len() {
@@ -172,16 +254,97 @@ fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
     (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
 }
 
+/// How many draws of the rings' mean slopes the foot's Monte Carlo reads.
+pub const RESAMPLES: usize = 200;
+
+/// The estimate over [`RESAMPLES`] draws of the rim's rings, each ring's mean slope
+/// moved by a normal deviate of its standard uncertainty `sigma` (a Monte Carlo
+/// propagation, GUM Supplement 1, which keeps the estimate's nonlinearity): the
+/// median and half the central 68 % interval, µm; None where more than 16 % of the
+/// draws cannot be read.
+fn resampled_um(
+    r: &Rings,
+    sigma: &[f64; RINGS],
+    seed: u64,
+    estimate: &dyn Fn(&Rings) -> Option<f64>,
+) -> Option<(f64, f64)> {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut v: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let mut draw = *r;
+            for ((a, s), &n) in draw.alpha.iter_mut().zip(sigma).zip(&r.n) {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                *a += z * s * n as f64;
+            }
+            estimate(&draw).unwrap_or(f64::INFINITY)
+        })
+        .collect();
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((RESAMPLES - 1) as f64 * p).round() as usize];
+    let (lo, mid, hi) = (q(0.16), q(0.5), q(0.84));
+    hi.is_finite().then(|| (mid, (hi - lo) / 2.0))
+}
+
+/// The standard uncertainty of every ring's mean slope (tan α): the image's noise
+/// over the ring's pixels (their summed variance) and the calibration's band
+/// `u_cal_deg` at the ring's mean θ (one error for all of a ring's pixels).
+fn ring_sigma(r: &Rings, u_cal_deg: &dyn Fn(f64) -> f64) -> [f64; RINGS] {
+    std::array::from_fn(|i| {
+        let n = r.n[i].max(1) as f64;
+        let alpha = r.alpha[i] / n;
+        let theta_deg = 2.0 * alpha.atan().to_degrees();
+        let cal = (1.0 + alpha * alpha) * (u_cal_deg(theta_deg) / 2.0).to_radians();
+        cal.hypot(r.noise_var[i].sqrt() / n)
+    })
+}
+
+/// The rim's height (µm) for the tail shapes κ from 0 (a linear fall) to
+/// [`KAPPA_SHAPE_MAX`] through the straight line fitted to the rings' slopes: the
+/// family's α²/(α′·(2 − κ)) mid-span less the line's gain from the rim, (lowest,
+/// highest); None where the slope or its rise inward is not positive.
+fn shape_range_um(r: &Rings, px_um: f64) -> Option<(f64, f64)> {
+    let spacing_px = spacing_px(r)?;
+    let (mut sw, mut st, mut sa, mut stt, mut sta) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 1..RINGS {
+        let (w, t) = (r.n[i] as f64, ring_t_px(r, i, spacing_px));
+        (sw, st, sa, stt, sta) = (
+            sw + w,
+            st + w * t,
+            sa + r.alpha[i],
+            stt + w * t * t,
+            sta + t * r.alpha[i],
+        );
+    }
+    let b = (sw * sta - st * sa) / (sw * stt - st * st);
+    let a = (sa - b * st) / sw;
+    let tc = 0.5 * (ring_t_px(r, 1, spacing_px) + ring_t_px(r, RINGS - 1, spacing_px));
+    let alpha = a + b * tc;
+    if !(alpha > 0.0 && b > 0.0) {
+        return None;
+    }
+    let gained = a * tc + b * tc * tc / 2.0;
+    let h = |k: f64| (alpha * alpha / (b * (2.0 - k)) - gained) * px_um;
+    Some((h(0.0), h(KAPPA_SHAPE_MAX)))
+}
+
+/// The mean distance of ring `i` from the rim, pixels: ring i of width w holds the
+/// pixel rings (i − 1)·w + 1 … i·w.
+fn ring_t_px(r: &Rings, i: usize, spacing_px: f64) -> f64 {
+    let w = r.width as f64;
+    ((i as f64 - 1.0) * w + (w + 1.0) / 2.0) * spacing_px
+}
+
 /// The rim's height above the flat from the fitted tail, µm, its bending length
 /// ℓ = α′/α″ mid-span, pixels (∞ where α″ ≤ 0), and the height were the tail to fall
 /// no faster than exponentially from there (κ at least 1), µm; None where the fit
 /// cannot read it.
-fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64, f64)> {
+fn tail_um(r: &Rings, px_um: f64, clamp: bool) -> Option<(f64, f64, f64)> {
     let spacing_px = spacing_px(r)?;
     // Least squares in (a, b, c/2) at each ring's mean distance from the rim (ring i
     // of width w holds the pixel rings (i − 1)·w + 1 … i·w), weighted by its count.
-    let w = r.width as f64;
-    let t = |i: usize| ((i as f64 - 1.0) * w + (w + 1.0) / 2.0) * spacing_px;
+    let t = |i: usize| ring_t_px(r, i, spacing_px);
     let (mut m, mut v) = (nalgebra::Matrix3::zeros(), nalgebra::Vector3::zeros());
     for i in 1..RINGS {
         let row = nalgebra::Vector3::new(1.0, t(i), t(i) * t(i));
@@ -189,7 +352,7 @@ fn tail_um(r: &Rings, px_um: f64) -> Option<(f64, f64, f64)> {
         v += row * r.alpha[i];
     }
     let beta = m.try_inverse()? * v;
-    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1)))
+    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1)), clamp)
         .map(|(f, ell, long)| (f * px_um, ell, long * px_um))
 }
 
@@ -235,16 +398,21 @@ fn ring_width(r: &Rings) -> usize {
 /// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`;
 /// α′/α″ there, pixels (∞ where α″ ≤ 0); the same height with κ at least 1 (None
 /// where the slope or its rise is not positive, κ ≥ 1.8, or anything is NaN).
-fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64) -> Option<(f64, f64, f64)> {
+fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64, clamp: bool) -> Option<(f64, f64, f64)> {
     let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
     let (alpha, slope) = (a + b * tc_px + c * tc_px * tc_px / 2.0, b + c * tc_px);
     if alpha.is_nan() || slope.is_nan() || alpha <= 0.0 || slope <= 0.0 {
         return None;
     }
     let kappa = c * alpha / (slope * slope);
-    if kappa.is_nan() || kappa >= 1.8 {
+    if kappa.is_nan() || (!clamp && kappa >= KAPPA_MAX) {
         return None;
     }
+    let kappa = if clamp {
+        kappa.clamp(0.0, KAPPA_SHAPE_MAX)
+    } else {
+        kappa
+    };
     let gained = a * tc_px + b * tc_px * tc_px / 2.0 + c * tc_px.powi(3) / 6.0;
     let bend_px = if c > 0.0 { slope / c } else { f64::INFINITY };
     let height = |k: f64| alpha * alpha / (slope * (2.0 - k)) - gained;
@@ -298,6 +466,7 @@ fn rings(
     label: &[u32],
     depth: &[u8],
     width: &[usize],
+    noise: &[f64],
 ) -> Vec<[Rings; SECTORS + 1]> {
     let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
     let (t, h) = (theta_deg.data(), h_um.data());
@@ -334,14 +503,15 @@ fn rings(
             (d - 1) / out[l][0].width + 1
         };
         for i in [0, sector] {
-            add_pixel(&mut out[l][i], k, ring, t, h, nx, ny);
+            add_pixel(&mut out[l][i], k, ring, t, h, noise, nx);
         }
     }
     out
 }
 
 /// Adds pixel `k` (in ring `ring`) to a rim's sums.
-fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], nx: usize, ny: usize) {
+fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], noise: &[f64], nx: usize) {
+    let ny = t.len() / nx;
     r.area_px += 1;
     if !t[k].is_finite() {
         return;
@@ -353,6 +523,9 @@ fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], nx: usi
     }
     r.alpha[ring] += alpha;
     r.n[ring] += 1;
+    if noise[k].is_finite() {
+        r.noise_var[ring] += ((1.0 + alpha * alpha) * (noise[k] / 2.0).to_radians()).powi(2);
+    }
     if ring == 0 && h[k].is_finite() {
         r.h_rim_um += h[k].abs();
         r.n_h += 1;
@@ -439,7 +612,7 @@ mod tests {
     fn a_steep_rim_has_no_foot() {
         let steep: Tail = (Box::new(|_| 0.04), Box::new(|s| 0.04 * s), 0.0);
         let (theta, h, label) = disk(&steep, 2.0);
-        assert_eq!(feet(&theta, &h, &label, 0.12)[1], Foot::default());
+        assert_eq!(feet(&theta, &h, &label, 0.12, &|_| 0.0)[1], Foot::default());
     }
 
     /// On 2, 4.7 and 9.4 µm pixels: the exponential tail (20 µm long) is 2 pixels long
@@ -449,7 +622,7 @@ mod tests {
         for px in [2.0, 4.7, 9.4] {
             for (name, tail) in tails() {
                 let (theta, h, label) = disk(&tail, px);
-                let f = feet(&theta, &h, &label, 0.12)[1];
+                let f = feet(&theta, &h, &label, 0.12, &|_| 0.0)[1];
                 let truth = tail.2;
                 assert!(
                     (f.correction_um - truth).abs() <= 2.0 * f.u_um,
@@ -484,7 +657,7 @@ mod tests {
                 let t = *theta.get(x, y);
                 if t > 0.0 { t + noise(y * n + x) } else { t }
             });
-            let f = feet(&noisy, &h, &label, 0.12)[1];
+            let f = feet(&noisy, &h, &label, 0.12, &|_| 0.0)[1];
             let truth = tail.2;
             assert!(
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
@@ -495,35 +668,95 @@ mod tests {
     }
 
     /// A low bump whose rim (where the slope reaches the dead zone's) lies at 1.7σ, near
-    /// its steepest circle: the slope inside bends the wrong way to tell the tail, and
-    /// the family's fit read the foot 50 % short with a u of 5 %. Now the foot lies
-    /// between the fit and an exponential fall, u the half-range over √3 (38 % of the
-    /// foot at 2 µm: wide, as the image cannot tell the tail; bounded by half).
+    /// its steepest circle and inside the slope's inflection (√3σ): the slope inside
+    /// bends the wrong way to tell the tail, and the family's fit read the foot 50 %
+    /// short with a u of 5 %. Now the foot is uniform from none to the exponential
+    /// fall, u the range over √12: about f/√3 (wide, as the image cannot tell the
+    /// tail; bounded by 0.6 of the foot).
     #[test]
-    fn a_rim_near_the_steepest_slope_gets_the_foot_between_the_fits() {
+    fn a_rim_near_the_steepest_slope_gets_the_range_of_tails() {
         let r_e = 1.7 * 150.0;
         let tail = gaussian(0.0015, 150.0, r_e);
         for px in [2.0, 4.7] {
             let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
-            let f = feet(&theta, &h, &label, 0.12)[1];
+            let f = feet(&theta, &h, &label, 0.12, &|_| 0.0)[1];
             let truth = tail.2;
             assert!(
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
                 "{px} µm: {f:?} vs {truth}"
             );
-            assert!(f.u_um < 0.5 * truth, "{px} µm: {f:?} vs {truth}");
+            assert!(f.u_um < 0.6 * truth, "{px} µm: {f:?} vs {truth}");
         }
+    }
+
+    /// A calibration curve off by ±0.0015° in a wave two sweep steps long (the
+    /// smoother's bias where the hue turns fast): on a Gaussian's low tail (dead
+    /// zone θ 0.18°) the rings' curvature came out many times the truth's and the foot
+    /// read 0.33 µm for 0.06 µm, with a u of 0.06 µm. Its local error, propagated,
+    /// covers it (without it, at 2 µm: 0.043 ± 0.0045 µm for 0.054 µm).
+    #[test]
+    fn a_calibration_wiggle_on_a_low_tail_is_covered_by_its_local_error() {
+        let (sigma, dead_deg) = (110.0, 0.18f64);
+        let a0 = (dead_deg.to_radians() / 2.0).tan();
+        let r_e = 3.2 * sigma;
+        let tail = gaussian(a0, sigma, r_e);
+        let bias = |t: f64| 0.0015 * (std::f64::consts::TAU * t / 0.04).sin();
+        for px in [2.0, 3.45] {
+            let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
+            let off = theta.map_par(|t| if *t > 0.0 { t + bias(*t) } else { 0.0 });
+            let truth = tail.2;
+            let f = feet(&off, &h, &label, dead_deg, &|_| 0.0015 / 2f64.sqrt())[1];
+            assert!(
+                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                "{px} µm: {f:?} vs {truth}"
+            );
+            assert!(f.u_um < truth, "{px} µm: {f:?} vs {truth}");
+        }
+    }
+
+    /// A low bump whose rim lies at 1.43σ, just outside its steepest circle (a
+    /// 0.5 µm, σ 150 µm Gaussian under a 0.18° dead zone): the slope inside barely
+    /// changes, and both the family's fit and the exponential fall read about twice
+    /// the foot, which the range between them (u 0.04 µm) missed.
+    #[test]
+    fn a_rim_just_outside_the_steepest_circle_is_covered() {
+        let sigma = 150.0;
+        let r_e = 1.43 * sigma;
+        let a0 = (0.09f64).to_radians().tan();
+        let tail = gaussian(a0, sigma, r_e);
+        for px in [3.45, 4.7] {
+            let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
+            let f = feet(&theta, &h, &label, 0.18, &|_| 0.0)[1];
+            let truth = tail.2;
+            assert!(
+                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                "{px} µm: {f:?} vs {truth}"
+            );
+        }
+    }
+
+    /// A noise pixel over the threshold beside a low bump: its own size bounded its
+    /// foot at 0.003 µm where it sat on 0.17 µm of the bump's. Too small for the
+    /// rings, its foot is unknown.
+    #[test]
+    fn a_speck_has_an_unknown_foot() {
+        let n = 9;
+        let label: Vec<u32> = (0..n * n).map(|k| u32::from(k == 40)).collect();
+        let theta = Grid::from_fn_par(n, n, 3.45, |x, y| if (x, y) == (4, 4) { 0.19 } else { 0.0 });
+        let h = Grid::from_fn_par(n, n, 3.45, |_, _| 0.0);
+        let f = feet(&theta, &h, &label, 0.18, &|_| 0.0)[1];
+        assert!(f.u_um.is_nan() && f.correction_um == 0.0, "{f:?}");
     }
 
     #[test]
     fn the_solved_rim_height_is_not_added_twice() {
         let (_, tail) = tails().swap_remove(0);
         let (theta, h, label) = disk(&tail, 2.0);
-        let f = feet(&theta, &h, &label, 0.12)[1];
+        let f = feet(&theta, &h, &label, 0.12, &|_| 0.0)[1];
         assert!(f.correction_um > 0.0, "{f:?}");
         let step = 0.3 * f.correction_um;
         let stepped = h.map_par(|v| if *v > 0.0 { v + step } else { 0.0 });
-        let g = feet(&theta, &stepped, &label, 0.12)[1];
+        let g = feet(&theta, &stepped, &label, 0.12, &|_| 0.0)[1];
         assert!(
             (f.correction_um - g.correction_um - step).abs() < 1e-9,
             "{f:?} {g:?}"

@@ -94,7 +94,8 @@ pub struct FeatureSummary {
     /// ([`crate::reconstruct::feet::feet`]). Included in the peak and volume.
     pub foot_correction_um: f64,
     /// Expanded uncertainty (k = 2) of `peak_height_um`, µm; absent when not computed
-    /// ([`crate::reconstruct::uncertainty`]).
+    /// ([`crate::reconstruct::uncertainty`]) or unknown (an aliased hue, slopes over
+    /// the range).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak_u_um: Option<f64>,
     /// Expanded uncertainty of `volume_um3`, µm³: U summed over the footprint (the

@@ -8,6 +8,9 @@ use crate::io::image::PixelSizeSource;
 use crate::io::outdir::OutDirError;
 use crate::optics::system::SystemDefinition;
 use crate::reconstruct::angles::{AngleInput, AngleOptions, AnglesError};
+use crate::reconstruct::feature_u::{
+    downstream_of_over_range, feature_uncertainty, unknown_where_aliased, unknown_where_bounded,
+};
 use crate::reconstruct::flags::{
     background_aliased, feature_flags, frame_warnings, no_level_message, over_range_px,
 };
@@ -319,8 +322,17 @@ impl ReconstructJob {
             }
         }
         let dead_deg = a.dead_zone_deg();
+        // The feet read slopes ring by ring: what moves one ring against the next is
+        // the curve's local error (the band where the file does not record it).
+        let u_cal = |t: f64| {
+            a.calibration_u.as_ref().map_or(0.0, |c| {
+                c.residuals
+                    .local_deg(t)
+                    .unwrap_or_else(|| c.residuals.u_theta_deg(t))
+            })
+        };
         let mut feet =
-            crate::reconstruct::feet::feet(&a.theta_deg, &r.height_um, &r.label, dead_deg);
+            crate::reconstruct::feet::feet(&a.theta_deg, &r.height_um, &r.label, dead_deg, &u_cal);
         // A feature solved from its contact line has no swallowed foot (the two stages
         // judge a rim's steepness from different pixels; the line's fit decides).
         for f in r.features.iter().filter(|f| f.contact_line.is_some()) {
@@ -328,7 +340,25 @@ impl ReconstructJob {
                 *foot = crate::reconstruct::feet::Foot::default();
             }
         }
+        let specks: Vec<String> = r
+            .features
+            .iter()
+            .filter(|f| feet.get(f.label).is_some_and(|ft| ft.u_um.is_nan()))
+            .map(|f| f.label.to_string())
+            .collect();
+        if !specks.is_empty() && self.uncertainty && a.calibration_u.is_some() {
+            warnings.push(format!(
+                "{} feature(s) ({}) too small to read the foot the dead zone hides (under 3 pixels a ring inside the rim: a speck of noise over the threshold, or a piece of another feature's foot): their U is unknown (NaN); a finer pixel or less noise reads them",
+                specks.len(),
+                specks.join(", ")
+            ));
+        }
         let mut u = self.uncertainty_stage(a, solver, &r, &feet)?;
+        let bounded = downstream_of_over_range(
+            a.over_range.as_ref().map(|(m, _)| m.as_slice()),
+            &r.label,
+            &r.height_um,
+        );
         let mut features = r.features;
         let mut h = r.height_um;
         apply_feet(&mut features, &r.label, &feet, &mut h);
@@ -344,6 +374,7 @@ impl ReconstructJob {
                 &background_aliased(a, &r.label),
                 u_um,
             );
+            unknown_where_bounded(&mut features, &bounded, &feet, u_um);
         }
         Ok((features, h, r.ambiguous, u))
     }
@@ -355,6 +386,17 @@ impl ReconstructJob {
         a: &AngleInput,
         theta_deg: &Grid<f64>,
         solver: &dyn crate::solver::HeightSolver,
+    ) -> Result<HeightResult, ReconstructError> {
+        self.solve_pinned(a, theta_deg, solver, &self.references)
+    }
+
+    /// [`Self::solve_heights`] with these pins in place of the references.
+    fn solve_pinned(
+        &self,
+        a: &AngleInput,
+        theta_deg: &Grid<f64>,
+        solver: &dyn crate::solver::HeightSolver,
+        pins: &[Pin],
     ) -> Result<HeightResult, ReconstructError> {
         let nx = a.theta_deg.nx();
         let dents = self.dents.clone();
@@ -390,7 +432,7 @@ impl ReconstructJob {
                 solver,
                 polarity: &polarity,
                 margin_px: 2,
-                pins: &self.references,
+                pins,
                 contact_line: self.contact_line,
             },
         )
@@ -435,7 +477,7 @@ impl ReconstructJob {
             .ok_or_else(|| crate::solver::UnknownSolver(reference.into()))?;
         let h_ref = self.solve_heights(a, &a.theta_deg, reference.as_ref())?;
         let foot: Vec<f64> = feet.iter().map(|f| f.u_um).collect();
-        let u = unc::expanded_um(
+        let mut u = unc::expanded_um(
             &r.height_um,
             &h_rand.height_um,
             &h_sys.height_um,
@@ -444,6 +486,7 @@ impl ReconstructJob {
             &foot,
             p.pixel_u_rel,
         );
+        self.frame_cut_u(a, solver, r, &mut u)?;
         let mut noise: Vec<f64> = pert
             .noise_deg
             .data()
@@ -461,6 +504,52 @@ impl ReconstructJob {
             pixel_u_rel: p.pixel_u_rel,
         };
         Ok(Some((u, budget)))
+    }
+
+    /// Where a feature runs out of the frame its solve can only start inside it: the
+    /// heights are the least over paths within the frame, an upper bound (of the
+    /// magnitude) where the true path comes from beyond the edge. The same solve with
+    /// the feature's edge pixels pinned at the level is the lower bound; U grows by
+    /// the range between the two, so the truth stays inside (features standing on
+    /// the level background; the others' edges are left as they are).
+    fn frame_cut_u(
+        &self,
+        a: &AngleInput,
+        solver: &dyn crate::solver::HeightSolver,
+        r: &HeightResult,
+        u_um: &mut Grid<f64>,
+    ) -> Result<(), ReconstructError> {
+        let (nx, ny) = (r.height_um.nx(), r.height_um.ny());
+        let cut: Vec<bool> = (0..r.label.len())
+            .map(|l| {
+                r.features
+                    .iter()
+                    .any(|f| f.label == l && f.touches_frame && f.stands_on.is_none())
+            })
+            .collect();
+        let mut pins = self.references.clone();
+        for k in 0..nx * ny {
+            let (x, y) = (k % nx, k / nx);
+            let edge = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
+            if edge && cut.get(r.label[k] as usize).copied().unwrap_or(false) {
+                pins.push(Pin {
+                    x,
+                    y,
+                    height_um: 0.0,
+                });
+            }
+        }
+        if pins.len() == self.references.len() {
+            return Ok(());
+        }
+        let lo = self.solve_pinned(a, &a.theta_deg, solver, &pins)?;
+        for (k, u) in u_um.data_mut().iter_mut().enumerate() {
+            let range = (r.height_um.data()[k] - lo.height_um.data()[k]).abs();
+            if r.label[k] > 0 && range > 0.0 {
+                *u += range;
+            }
+        }
+        Ok(())
     }
 
     /// Refuses a `--reference` outside the frame or with a height that is not finite.
@@ -541,124 +630,6 @@ fn apply_feet(
         f.foot_correction_um = c;
         f.peak_height_um += c;
         f.volume_um3 += c * n[f.label] as f64 * area_um2;
-    }
-}
-
-/// Each feature's U of its peak, volume (U summed over the footprint) and contact
-/// angle (the calibration's band `u_cal_deg` at θ = twice the
-/// angle, the rim's noise over √n, and for a rim mean the dead zone).
-///
-/// The peak's U is the peak pixel's, or more where another pixel's |h| + U reaches
-/// higher: the true summit may lie there (a flat top read as flat, whose highest
-/// point the dead zone hides; an apex between pixels).
-fn feature_uncertainty(
-    features: &mut [FeatureSummary],
-    label: &[u32],
-    h_um: &Grid<f64>,
-    b: &UncertaintyBudget,
-    u_cal_deg: &dyn Fn(f64) -> f64,
-    u_um: &mut Grid<f64>,
-) {
-    let k = crate::reconstruct::uncertainty::K;
-    let nx = u_um.nx();
-    let (px_um, area_um2) = (u_um.pixel_um(), u_um.pixel_um() * u_um.pixel_um());
-    let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
-    // A feature solved from a fitted contact line shifts with the line: its position's
-    // standard error times the slope there.
-    let mut u_line = vec![0.0; n_labels];
-    for f in features.iter() {
-        if let Some(line) = &f.contact_line {
-            let n_rim = (line.length_mm * 1e3 / px_um).max(1.0);
-            let n_eff = (n_rim / (2 * line.order + 1) as f64).max(1.0);
-            let u_pos_um = line.rim_rms_px * px_um / n_eff.sqrt();
-            u_line[f.label] = f.contact_angle_deg.to_radians().tan() * u_pos_um;
-        }
-    }
-    // One pass over the frame for every feature.
-    let (mut vol_u, mut n) = (vec![0.0; n_labels], vec![0usize; n_labels]);
-    // The highest |h − base| + U of each feature (heights from its base, as its peak).
-    let mut reach = vec![f64::NEG_INFINITY; n_labels];
-    let mut base = vec![0.0; n_labels];
-    for f in features.iter() {
-        base[f.label] = f.base_height_um;
-    }
-    for ((x, &l), h) in u_um.data_mut().iter_mut().zip(label).zip(h_um.data()) {
-        let l = l as usize;
-        if l == 0 || l >= n_labels || !x.is_finite() {
-            continue;
-        }
-        if u_line[l] != 0.0 {
-            *x = k * ((*x / k).powi(2) + u_line[l] * u_line[l]).sqrt();
-        }
-        vol_u[l] += *x * area_um2;
-        n[l] += 1;
-        if h.is_finite() {
-            reach[l] = reach[l].max((h - base[l]).abs() + *x);
-        }
-    }
-    for f in features.iter_mut() {
-        let k_peak = f.peak_px[1] * nx + f.peak_px[0];
-        let top = reach.get(f.label).map_or(0.0, |r| r - f.peak_height_um);
-        f.peak_u_um = u_um
-            .data()
-            .get(k_peak)
-            .copied()
-            .filter(|v| v.is_finite())
-            .map(|u| u.max(top));
-        f.volume_u_um3 = Some(vol_u[f.label]);
-        // About the perimeter of a disk of the footprint's area.
-        let rim_n = (4.0 * std::f64::consts::PI * n[f.label] as f64)
-            .sqrt()
-            .max(1.0);
-        let dead = match f.contact_angle_method {
-            crate::reconstruct::contact::ContactAngleMethod::RimMean => {
-                b.dead_zone_theta_deg / 2.0 / 3f64.sqrt()
-            }
-            _ => 0.0,
-        };
-        let theta_rim = 2.0 * f.contact_angle_deg;
-        let u_cal = if theta_rim.is_finite() {
-            u_cal_deg(theta_rim)
-        } else {
-            b.calibration_u_theta_deg
-        };
-        let u_alpha = ((u_cal / 2.0).powi(2)
-            + (b.theta_noise_median_deg / 2.0).powi(2) / rim_n
-            + dead * dead)
-            .sqrt();
-        f.contact_angle_u_deg = Some(k * u_alpha);
-    }
-}
-
-/// A feature with aliased pixels has no known uncertainty: NaN U on its pixels, and
-/// no U of its peak, volume or contact angle; nor have the aliased pixels that read as
-/// level background (`flat_px`).
-fn unknown_where_aliased(
-    features: &mut [FeatureSummary],
-    label: &[u32],
-    flat_px: &[usize],
-    u_um: &mut Grid<f64>,
-) {
-    for &k in flat_px {
-        u_um.data_mut()[k] = f64::NAN;
-    }
-    if features.iter().all(|f| f.aliased_px == 0) {
-        return;
-    }
-    let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
-    let mut bad = vec![false; n_labels];
-    for f in features.iter().filter(|f| f.aliased_px > 0) {
-        bad[f.label] = true;
-    }
-    for (x, &l) in u_um.data_mut().iter_mut().zip(label) {
-        if bad.get(l as usize).copied().unwrap_or(false) {
-            *x = f64::NAN;
-        }
-    }
-    for f in features.iter_mut().filter(|f| f.aliased_px > 0) {
-        f.peak_u_um = None;
-        f.volume_u_um3 = None;
-        f.contact_angle_u_deg = None;
     }
 }
 

@@ -14,6 +14,8 @@
 //! * [`feet`] – the foot of a feature that the flat reference swallowed, corrected.
 //! * [`uncertainty`] – the expanded uncertainty of every height (GUM), propagated
 //!   through the solve.
+//! * [`feature_u`] – the U of each feature's peak, volume and contact angle, and
+//!   where it is unknown.
 //! * [`pins`] – heights the user knows, applied to a feature.
 //! * [`flags`] – the warnings and per-feature flags a result needs.
 //! * [`record`] – a report's provenance and its verdict under acceptance limits.
@@ -26,6 +28,7 @@ pub mod ambiguity;
 pub mod angles;
 pub mod branch;
 pub mod contact;
+pub mod feature_u;
 pub mod feet;
 pub mod flags;
 pub mod height;

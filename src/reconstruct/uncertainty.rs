@@ -32,6 +32,16 @@
 //! solver): an upper bound on camera images, where the correction also moves with the
 //! noise. Three extra solves in all; a part that is not finite makes U NaN (unknown),
 //! never 0. u² = u_random² + u_systematic² + u_solve² + u_foot² + (u_rel·h)².
+//!
+//! **Bounds, not errors** (`reconstruct::job`). A feature cut by the frame is solved
+//! from inside it only: its heights near the cut are the least over paths within the
+//! frame, an upper bound of the magnitude where the true path comes from beyond. A
+//! fourth solve pins the cut's pixels at the level (the least the truth can be there)
+//! and U grows by the range between the two, so the truth stays inside (a feature
+//! standing on another is left as it is). Heights resting on slopes over the range
+//! are lower bounds by an unknown amount: U is NaN there (along a characteristic |h|
+//! only grows, so: the feature's pixels at or above the lowest of its over-range
+//! pixels), and such a feature has no U of its peak or volume.
 
 use crate::grid::Grid;
 

@@ -1,0 +1,205 @@
+//! The uncertainty of each feature's numbers, and where it is unknown: the U of its
+//! peak, volume and contact angle from `uncertainty.tiff` (`feature_uncertainty`),
+//! and the pixels and features whose U cannot be known: an aliased hue, heights
+//! resting on slopes over the range (lower bounds: along a characteristic the solved
+//! |h| only grows, so every pixel of the feature at or above the lowest of its
+//! over-range pixels), a foot too small to read. Heights µm, volumes µm³, angles
+//! degrees. Called by [`crate::reconstruct::job`] after the height stage.
+
+use crate::grid::Grid;
+use crate::reconstruct::feet::Foot;
+use crate::reconstruct::height::FeatureSummary;
+use crate::reconstruct::uncertainty::UncertaintyBudget;
+
+/// Each feature's U of its peak, volume (U summed over the footprint) and contact
+/// angle (the calibration's band `u_cal_deg` at θ = twice the
+/// angle, the rim's noise over √n, and for a rim mean the dead zone).
+///
+/// The peak's U is the peak pixel's, or more where another pixel's |h| + U reaches
+/// higher: the true summit may lie there (a flat top read as flat, whose highest
+/// point the dead zone hides; an apex between pixels).
+pub(crate) fn feature_uncertainty(
+    features: &mut [FeatureSummary],
+    label: &[u32],
+    h_um: &Grid<f64>,
+    b: &UncertaintyBudget,
+    u_cal_deg: &dyn Fn(f64) -> f64,
+    u_um: &mut Grid<f64>,
+) {
+    let k = crate::reconstruct::uncertainty::K;
+    let nx = u_um.nx();
+    let (px_um, area_um2) = (u_um.pixel_um(), u_um.pixel_um() * u_um.pixel_um());
+    let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
+    // A feature solved from a fitted contact line shifts with the line: its position's
+    // standard error times the slope there.
+    let mut u_line = vec![0.0; n_labels];
+    for f in features.iter() {
+        if let Some(line) = &f.contact_line {
+            let n_rim = (line.length_mm * 1e3 / px_um).max(1.0);
+            let n_eff = (n_rim / (2 * line.order + 1) as f64).max(1.0);
+            let u_pos_um = line.rim_rms_px * px_um / n_eff.sqrt();
+            u_line[f.label] = f.contact_angle_deg.to_radians().tan() * u_pos_um;
+        }
+    }
+    // One pass over the frame for every feature.
+    let (mut vol_u, mut n) = (vec![0.0; n_labels], vec![0usize; n_labels]);
+    // The highest |h − base| + U of each feature (heights from its base, as its peak).
+    let mut reach = vec![f64::NEG_INFINITY; n_labels];
+    let mut base = vec![0.0; n_labels];
+    for f in features.iter() {
+        base[f.label] = f.base_height_um;
+    }
+    for ((x, &l), h) in u_um.data_mut().iter_mut().zip(label).zip(h_um.data()) {
+        let l = l as usize;
+        if l == 0 || l >= n_labels || !x.is_finite() {
+            continue;
+        }
+        if u_line[l] != 0.0 {
+            *x = k * ((*x / k).powi(2) + u_line[l] * u_line[l]).sqrt();
+        }
+        vol_u[l] += *x * area_um2;
+        n[l] += 1;
+        if h.is_finite() {
+            reach[l] = reach[l].max((h - base[l]).abs() + *x);
+        }
+    }
+    for f in features.iter_mut() {
+        let k_peak = f.peak_px[1] * nx + f.peak_px[0];
+        let top = reach.get(f.label).map_or(0.0, |r| r - f.peak_height_um);
+        f.peak_u_um = u_um
+            .data()
+            .get(k_peak)
+            .copied()
+            .filter(|v| v.is_finite())
+            .map(|u| u.max(top));
+        f.volume_u_um3 = Some(vol_u[f.label]);
+        // About the perimeter of a disk of the footprint's area.
+        let rim_n = (4.0 * std::f64::consts::PI * n[f.label] as f64)
+            .sqrt()
+            .max(1.0);
+        let dead = match f.contact_angle_method {
+            crate::reconstruct::contact::ContactAngleMethod::RimMean => {
+                b.dead_zone_theta_deg / 2.0 / 3f64.sqrt()
+            }
+            _ => 0.0,
+        };
+        let theta_rim = 2.0 * f.contact_angle_deg;
+        let u_cal = if theta_rim.is_finite() {
+            u_cal_deg(theta_rim)
+        } else {
+            b.calibration_u_theta_deg
+        };
+        let u_alpha = ((u_cal / 2.0).powi(2)
+            + (b.theta_noise_median_deg / 2.0).powi(2) / rim_n
+            + dead * dead)
+            .sqrt();
+        f.contact_angle_u_deg = Some(k * u_alpha);
+    }
+}
+
+/// A feature with aliased pixels has no known uncertainty: NaN U on its pixels, and
+/// no U of its peak, volume or contact angle; nor have the aliased pixels that read as
+/// level background (`flat_px`).
+pub(crate) fn unknown_where_aliased(
+    features: &mut [FeatureSummary],
+    label: &[u32],
+    flat_px: &[usize],
+    u_um: &mut Grid<f64>,
+) {
+    for &k in flat_px {
+        u_um.data_mut()[k] = f64::NAN;
+    }
+    if features.iter().all(|f| f.aliased_px == 0) {
+        return;
+    }
+    let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
+    let mut bad = vec![false; n_labels];
+    for f in features.iter().filter(|f| f.aliased_px > 0) {
+        bad[f.label] = true;
+    }
+    for (x, &l) in u_um.data_mut().iter_mut().zip(label) {
+        if bad.get(l as usize).copied().unwrap_or(false) {
+            *x = f64::NAN;
+        }
+    }
+    for f in features.iter_mut().filter(|f| f.aliased_px > 0) {
+        f.peak_u_um = None;
+        f.volume_u_um3 = None;
+        f.contact_angle_u_deg = None;
+    }
+}
+
+/// The pixels whose height may rest on an over-range pixel (solved at the top of the
+/// range, so a lower bound): along a characteristic the solved |h| only grows, so
+/// those of the same feature at or above the lowest |h| of its over-range pixels.
+pub(crate) fn downstream_of_over_range(
+    over: Option<&[bool]>,
+    label: &[u32],
+    h_um: &Grid<f64>,
+) -> Vec<bool> {
+    let Some(over) = over else {
+        return vec![];
+    };
+    let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
+    let mut lowest = vec![f64::INFINITY; n_labels];
+    for (k, &l) in label.iter().enumerate() {
+        let v = h_um.data()[k].abs();
+        if over[k] && l > 0 && v.is_finite() {
+            lowest[l as usize] = lowest[l as usize].min(v);
+        }
+    }
+    label
+        .iter()
+        .zip(h_um.data())
+        .map(|(&l, v)| l > 0 && v.abs() >= lowest[l as usize])
+        .collect()
+}
+
+/// Heights that are lower bounds (resting on over-range slopes) have no known U:
+/// NaN there, and no U of the peak or the volume of a feature with over-range pixels
+/// or an unknown foot (whose pixels' U is NaN already).
+pub(crate) fn unknown_where_bounded(
+    features: &mut [FeatureSummary],
+    bounded: &[bool],
+    feet: &[Foot],
+    u_um: &mut Grid<f64>,
+) {
+    for (x, &b) in u_um.data_mut().iter_mut().zip(bounded) {
+        if b {
+            *x = f64::NAN;
+        }
+    }
+    let foot_unknown = |l: usize| feet.get(l).is_some_and(|f| f.u_um.is_nan());
+    for f in features
+        .iter_mut()
+        .filter(|f| f.over_range_px > 0 || foot_unknown(f.label))
+    {
+        f.peak_u_um = None;
+        f.volume_u_um3 = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dome solved up its sides: the ring of over-range slopes at |h| = 2 µm caps
+    /// every height above it (lower bounds), not those below, nor another feature's.
+    #[test]
+    fn heights_above_the_lowest_over_range_pixel_are_bounded() {
+        let h = Grid::from_vec(6, 1, 1.0, vec![0.5, 1.0, 2.0, 3.0, 1.5, 4.0]).unwrap();
+        let label = [1, 1, 1, 1, 1, 2];
+        let over = [false, false, true, false, false, false];
+        let b = downstream_of_over_range(Some(&over), &label, &h);
+        assert_eq!(b, [false, false, true, true, false, false]);
+        assert!(downstream_of_over_range(None, &label, &h).is_empty());
+    }
+
+    /// (The features' peak and volume U: `tests/other_system.rs`.)
+    #[test]
+    fn bounded_heights_have_no_u() {
+        let mut u = Grid::from_vec(3, 1, 1.0, vec![0.1, 0.2, 0.3]).unwrap();
+        unknown_where_bounded(&mut [], &[false, true, false], &[], &mut u);
+        assert!(u.data()[1].is_nan() && u.data()[0] == 0.1 && u.data()[2] == 0.3);
+    }
+}
