@@ -1,14 +1,17 @@
 //! Monte Carlo coverage of the expanded uncertainty (issue #15), the full table for
 //! BENCHMARKS.md: `cargo build --release && cargo bench --bench uncertainty`. Each
 //! shipped scene (and those of `calib-data/scenes/coverage/`: fine and coarse pixels,
-//! low bumps, droplets, beads, merged bumps) is rendered by the real `simulate` binary five times, each with its
+//! low bumps, droplets, beads, merged bumps, features cut by the frame) is rendered by
+//! the real `simulate` binary five times, each with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
 //! `gonio-calibrate --simulate --seed 100+i`); per scene: the share of valid feature
 //! pixels whose true height lies within ±U, the peaks within their ±U, and the median
 //! U against the median actual error (targets: 95 % ± 3 % of pixels and of peaks,
 //! median U ≤ 3 × median error). The peaks outside their ±U are listed; features
-//! flagged as undersampled (no U) are counted apart.
+//! flagged as undersampled or over the slope range (no U) are counted apart. A second
+//! table does the same on another system (`calib-data/system-f150-18rings.json`:
+//! other focal lengths, ring widths, pinhole and pixel), calibrated on itself.
 
 use oneshot_brdf::io::image::read_f32_tiff;
 use oneshot_brdf::reconstruct::uncertainty::Coverage;
@@ -29,38 +32,74 @@ fn run(bin: &str, args: &[&str]) {
     );
 }
 
+/// The scenes of each system's table: the scene and the options `reconstruct` gets.
+type Scenes<'a> = &'a [(&'a str, &'a [&'a str])];
+
 fn main() {
     let dir = std::env::temp_dir().join(format!("unc-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut missed = Vec::new();
+    println!("### The paper's system (default)\n");
+    table(
+        &dir,
+        None,
+        &[
+            ("inspection-mix", &["--dent", "655,427"]),
+            ("convex-37um", &[]),
+            ("paper-trig-1deg", &[]),
+            ("coverage/fine-2um", &[]),
+            ("coverage/low-bumps", &[]),
+            ("coverage/merged", &[]),
+            ("coverage/beads", &[]),
+            ("coverage/caps", &[]),
+            ("coverage/coarse-9um", &[]),
+            ("coverage/coarse-caps", &[]),
+            ("coverage/frame-cut", &[]),
+        ],
+        &mut missed,
+    );
+    println!("\n### Another system (`calib-data/system-f150-18rings.json`)\n");
+    table(
+        &dir,
+        Some("calib-data/system-f150-18rings.json"),
+        &[
+            ("inspection-mix", &["--dent", "747,473"]),
+            ("convex-37um", &[]),
+            ("coverage/fine-2um", &[]),
+            ("coverage/low-bumps", &[]),
+            ("coverage/caps", &[]),
+            ("coverage/frame-cut", &[]),
+        ],
+        &mut missed,
+    );
+    for m in &missed {
+        println!("\npeak not covered: {m}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// One system's table (the paper's where `system` is None): its own calibrations,
+/// then every scene rendered and reconstructed [`EXPOSURES`]`.len()` times.
+fn table(dir: &std::path::Path, system: Option<&str>, scenes: Scenes, missed: &mut Vec<String>) {
+    let tag = system.map_or("default", |s| s.trim_end_matches(".json"));
+    let tag = tag.rsplit('/').next().unwrap().to_string();
+    let sys: Vec<&str> = system.map_or(vec![], |s| vec!["--system", s]);
     println!(
         "| scene | pixels | pixel coverage % | peaks covered | flagged (no U) | median abs error µm | median U µm | U / error |"
     );
     println!("|---|---|---|---|---|---|---|---|");
-    let mut missed = Vec::new();
-    std::fs::create_dir_all(&dir).unwrap();
     let calibs: Vec<String> = (1..=EXPOSURES.len())
         .map(|i| {
-            let c = dir.join(format!("calib{i}"));
+            let c = dir.join(format!("{tag}-calib{i}"));
             let seed = (100 + i).to_string();
-            run(
-                "gonio-calibrate",
-                &["--simulate", "--seed", &seed, "-o", c.to_str().unwrap()],
-            );
+            let mut args = vec!["--simulate", "--seed", &seed, "-o", c.to_str().unwrap()];
+            args.extend_from_slice(&sys);
+            run("gonio-calibrate", &args);
             c.join("fit.json").to_str().unwrap().to_string()
         })
         .collect();
-    for (scene, extra) in [
-        ("inspection-mix", &["--dent", "655,427"][..]),
-        ("convex-37um", &[][..]),
-        ("paper-trig-1deg", &[][..]),
-        ("coverage/fine-2um", &[][..]),
-        ("coverage/low-bumps", &[][..]),
-        ("coverage/merged", &[][..]),
-        ("coverage/beads", &[][..]),
-        ("coverage/caps", &[][..]),
-        ("coverage/coarse-9um", &[][..]),
-        ("coverage/coarse-caps", &[][..]),
-    ] {
-        let tag = scene.replace('/', "-");
+    for &(scene, extra) in scenes {
+        let tag = format!("{tag}-{}", scene.replace('/', "-"));
         let mut cov = Coverage::default();
         let (mut peaks, mut peaks_ok, mut flagged) = (0usize, 0usize, 0usize);
         for (i, (exposure, calib)) in EXPOSURES.iter().zip(&calibs).enumerate() {
@@ -77,17 +116,16 @@ fn main() {
             let file = dir.join(format!("{tag}-{seed}.json"));
             std::fs::write(&file, json.to_string()).unwrap();
             let seed = seed.to_string();
-            run(
-                "simulate",
-                &[
-                    "--scene",
-                    file.to_str().unwrap(),
-                    "--seed",
-                    &seed,
-                    "-o",
-                    s.to_str().unwrap(),
-                ],
-            );
+            let mut args = vec![
+                "--scene",
+                file.to_str().unwrap(),
+                "--seed",
+                &seed,
+                "-o",
+                s.to_str().unwrap(),
+            ];
+            args.extend_from_slice(&sys);
+            run("simulate", &args);
             let img = s.join("image.png");
             let mut args = vec!["--calib", calib.as_str(), img.to_str().unwrap()];
             args.extend_from_slice(extra);
@@ -103,19 +141,19 @@ fn main() {
             for f in sum["features"].as_array().unwrap() {
                 let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
                 let t = truth.get(x, y).abs() as f64;
-                if f["aliased_px"] != 0 {
+                // Undersampled or over the slope range: no U.
+                let (p, Some(pu)) = (
+                    f["peak_height_um"].as_f64().unwrap(),
+                    f["peak_u_um"].as_f64(),
+                ) else {
                     flagged += 1;
                     continue;
-                }
+                };
                 peaks += 1;
-                let (p, pu) = (
-                    f["peak_height_um"].as_f64().unwrap(),
-                    f["peak_u_um"].as_f64().unwrap(),
-                );
                 peaks_ok += usize::from((p - t).abs() <= pu);
                 if (p - t).abs() > pu {
                     missed.push(format!(
-                        "{scene} seed {seed} feature {}: peak {p:.4} µm, truth {t:.4}, U {pu:.4}",
+                        "{tag} seed {seed} feature {}: peak {p:.4} µm, truth {t:.4}, U {pu:.4}",
                         f["label"]
                     ));
                 }
@@ -129,8 +167,4 @@ fn main() {
             u / e
         );
     }
-    for m in &missed {
-        println!("\npeak not covered: {m}");
-    }
-    let _ = std::fs::remove_dir_all(&dir);
 }

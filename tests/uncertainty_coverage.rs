@@ -23,6 +23,62 @@ fn expanded_uncertainty_covers_the_papers_surface() {
     coverage_of("paper-trig-1deg", &[]);
 }
 
+/// Two Gaussians cut by the frame's edge (`coverage/frame-cut`): solved from inside
+/// the frame only, their heights near the cut are upper bounds, and the peak of the
+/// one cut near its top read 4.350 ± 0.026 µm where the truth is 3.490 µm. The
+/// range to the solve with the cut pinned at the level is now in U: every peak and
+/// at least 92 % of the pixels within ±U (U is wide there, by the range).
+#[test]
+fn expanded_uncertainty_covers_features_cut_by_the_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = root().join("calib-data/scenes/coverage/frame-cut.json");
+    let mut cov = Coverage::default();
+    for seed in ["11", "12"] {
+        let (sim, rec) = (
+            dir.path().join(format!("s{seed}")),
+            dir.path().join(format!("r{seed}")),
+        );
+        simulate(scene.to_str().unwrap(), &sim, &["--seed", seed]);
+        let o = reconstruct_image(
+            &sim.join("image.png"),
+            &rec,
+            &["--outputs", "height,uncertainty"],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
+        let u = read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap();
+        cov.add(
+            &truth,
+            &read_f32_tiff(&rec.join("height.tiff")).unwrap(),
+            &u,
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(rec.join("summary.json")).unwrap())
+                .unwrap();
+        let features = summary["features"].as_array().unwrap();
+        assert_eq!(features.len(), 2, "{summary}");
+        for f in features {
+            assert_eq!(f["touches_frame"], true, "{f}");
+            let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
+            let t = truth.get(x, y).abs() as f64;
+            let (peak, pu) = (
+                f["peak_height_um"].as_f64().unwrap(),
+                f["peak_u_um"].as_f64().unwrap(),
+            );
+            assert!(
+                (peak - t).abs() <= pu,
+                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
+            );
+        }
+    }
+    assert!(
+        cov.share() >= 0.92,
+        "{:.1} % of {} pixels",
+        100.0 * cov.share(),
+        cov.pixels
+    );
+}
+
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
 /// and checks the coverage (module doc).
 fn coverage_of(scene: &str, extra: &[&str]) {
