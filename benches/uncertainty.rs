@@ -6,7 +6,8 @@
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
 //! `gonio-calibrate --simulate --seed 100+i`); per scene: the share of valid feature
-//! pixels whose true height lies within ±U, the peaks within their ±U, and the median
+//! pixels whose true height lies within ±U (and the share with a height but no U,
+//! which coverage leaves out), the peaks within their ±U, and the median
 //! U against the median actual error (targets: 95 % ± 3 % of pixels and of peaks,
 //! median U ≤ 3 × median error). The peaks outside their ±U are listed; features
 //! flagged as undersampled or over the slope range (no U) are counted apart. A second
@@ -85,9 +86,9 @@ fn table(dir: &std::path::Path, system: Option<&str>, scenes: Scenes, missed: &m
     let tag = tag.rsplit('/').next().unwrap().to_string();
     let sys: Vec<&str> = system.map_or(vec![], |s| vec!["--system", s]);
     println!(
-        "| scene | pixels | pixel coverage % | peaks covered | flagged (no U) | median abs error µm | median U µm | U / error |"
+        "| scene | pixels | pixel coverage % | no U % | peaks covered | flagged (no U) | median abs error µm | median U µm | U / error |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let calibs: Vec<String> = (1..=EXPOSURES.len())
         .map(|i| {
             let c = dir.join(format!("{tag}-calib{i}"));
@@ -162,8 +163,9 @@ fn table(dir: &std::path::Path, system: Option<&str>, scenes: Scenes, missed: &m
         let (e, u) = cov.medians_um();
         let n = cov.pixels;
         println!(
-            "| {scene} | {n} | {:.1} | {peaks_ok}/{peaks} | {flagged} | {e:.4} | {u:.4} | {:.2} |",
+            "| {scene} | {n} | {:.1} | {:.1} | {peaks_ok}/{peaks} | {flagged} | {e:.4} | {u:.4} | {:.2} |",
             100.0 * cov.share(),
+            100.0 * cov.unknown_share(),
             u / e
         );
     }

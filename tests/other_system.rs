@@ -5,7 +5,9 @@
 //! pixels covered), a low bump's at twice the truth (80 %), and a frame-cut dome with
 //! 40 % of its slopes over the range kept a finite U on heights that were lower bounds
 //! (76 %). Every scene: at least 92 % of the valid feature pixels within ±U, every
-//! peak with a U within it, and a feature over the range without a peak U.
+//! peak with a U within it, a feature over the range without a peak U, and the
+//! pixels with an unknown U no more than the scene calls for (the coverage leaves
+//! them out: it must not be bought with NaN).
 
 mod common;
 
@@ -27,7 +29,13 @@ fn uncertainty_covers_the_truth_on_another_system() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let fit = calib.join("fit.json");
-    for scene in ["coverage/fine-2um", "coverage/low-bumps", "convex-37um"] {
+    // The most pixels whose U may be unknown: none on the Gaussians; on the dome, its
+    // top above the ring of slopes over the range (18.5–19.2 % measured on 3 seeds).
+    for (scene, unknown_max) in [
+        ("coverage/fine-2um", 0.0),
+        ("coverage/low-bumps", 0.0),
+        ("convex-37um", 0.25),
+    ] {
         let file = root().join(format!("calib-data/scenes/{scene}.json"));
         let (sim, rec) = (dir.path().join("s"), dir.path().join("r"));
         simulate(
@@ -57,6 +65,11 @@ fn uncertainty_covers_the_truth_on_another_system() {
             100.0 * cov.share(),
             cov.pixels
         );
+        assert!(
+            cov.unknown_share() <= unknown_max,
+            "{scene}: {:.1} % of the pixels with a height have no U",
+            100.0 * cov.unknown_share()
+        );
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(rec.join("summary.json")).unwrap())
                 .unwrap();
@@ -76,7 +89,12 @@ fn uncertainty_covers_the_truth_on_another_system() {
                 );
                 continue;
             }
-            let pu = f["peak_u_um"].as_f64().unwrap();
+            let Some(pu) = f["peak_u_um"].as_f64() else {
+                // A speck too small to read its foot (the warning names it).
+                let area_mm2 = f["footprint_mm2"].as_f64().unwrap();
+                assert!(area_mm2 < 10.0 * 3.45e-3 * 3.45e-3, "{scene}: no U on {f}");
+                continue;
+            };
             assert!(
                 (peak - t).abs() <= pu,
                 "{scene}: peak {peak} ± {pu} µm misses the true {t} µm"

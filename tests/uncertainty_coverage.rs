@@ -63,7 +63,9 @@ fn expanded_uncertainty_covers_features_cut_by_the_frame() {
             let t = truth.get(x, y).abs() as f64;
             let (peak, pu) = (
                 f["peak_height_um"].as_f64().unwrap(),
-                f["peak_u_um"].as_f64().unwrap(),
+                f["peak_u_um"]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("seed {seed}: no U on {f}")),
             );
             assert!(
                 (peak - t).abs() <= pu,
@@ -77,6 +79,7 @@ fn expanded_uncertainty_covers_features_cut_by_the_frame() {
         100.0 * cov.share(),
         cov.pixels
     );
+    assert_eq!(cov.unknown, 0, "pixels with a height and no U");
 }
 
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
@@ -115,7 +118,9 @@ fn coverage_of(scene: &str, extra: &[&str]) {
             );
             let (peak, pu) = (
                 f["peak_height_um"].as_f64().unwrap(),
-                f["peak_u_um"].as_f64().unwrap(),
+                f["peak_u_um"]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("{scene} seed {seed}: no U on {f}")),
             );
             assert!(
                 (peak - t).abs() <= pu,
@@ -127,6 +132,7 @@ fn coverage_of(scene: &str, extra: &[&str]) {
             );
         }
     }
+    assert_eq!(cov.unknown, 0, "{scene}: pixels with a height and no U");
     let (coverage, n) = (cov.share(), cov.pixels);
     let (e_med, u_med) = cov.medians_um();
     assert!(

@@ -8,7 +8,7 @@
 
 use crate::grid::Grid;
 use crate::reconstruct::feet::Foot;
-use crate::reconstruct::height::FeatureSummary;
+use crate::reconstruct::height::{FeatureSummary, Polarity};
 use crate::reconstruct::uncertainty::UncertaintyBudget;
 
 /// Each feature's U of its peak, volume (U summed over the footprint) and contact
@@ -130,10 +130,12 @@ pub(crate) fn unknown_where_aliased(
 }
 
 /// The pixels whose height may rest on an over-range pixel (solved at the top of the
-/// range, so a lower bound): along a characteristic the solved |h| only grows, so
-/// those of the same feature at or above the lowest |h| of its over-range pixels.
+/// range, so a lower bound): along a characteristic the height away from the
+/// feature's base, sign·(h − base) (sign −1 for a dent), only grows, so those of the
+/// same feature at or above the lowest of its over-range pixels.
 pub(crate) fn downstream_of_over_range(
     over: Option<&[bool]>,
+    features: &[FeatureSummary],
     label: &[u32],
     h_um: &Grid<f64>,
 ) -> Vec<bool> {
@@ -141,25 +143,41 @@ pub(crate) fn downstream_of_over_range(
         return vec![];
     };
     let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
+    let mut away = vec![(0.0, 1.0); n_labels];
+    for f in features.iter().filter(|f| f.label < n_labels) {
+        let sign = if f.polarity == Polarity::Dent {
+            -1.0
+        } else {
+            1.0
+        };
+        away[f.label] = (f.base_height_um, sign);
+    }
+    let rise = |k: usize, l: u32| {
+        let (base, sign) = away[l as usize];
+        sign * (h_um.data()[k] - base)
+    };
     let mut lowest = vec![f64::INFINITY; n_labels];
     for (k, &l) in label.iter().enumerate() {
-        let v = h_um.data()[k].abs();
+        let v = rise(k, l);
         if over[k] && l > 0 && v.is_finite() {
             lowest[l as usize] = lowest[l as usize].min(v);
         }
     }
     label
         .iter()
-        .zip(h_um.data())
-        .map(|(&l, v)| l > 0 && v.abs() >= lowest[l as usize])
+        .enumerate()
+        .map(|(k, &l)| l > 0 && rise(k, l) >= lowest[l as usize])
         .collect()
 }
 
 /// Heights that are lower bounds (resting on over-range slopes) have no known U:
 /// NaN there, and no U of the peak or the volume of a feature with over-range pixels
-/// or an unknown foot (whose pixels' U is NaN already).
+/// or an unknown foot (whose pixels' U is NaN already); nor of the volume of any
+/// feature with a height whose U is unknown.
 pub(crate) fn unknown_where_bounded(
     features: &mut [FeatureSummary],
+    label: &[u32],
+    h_um: &Grid<f64>,
     bounded: &[bool],
     feet: &[Foot],
     u_um: &mut Grid<f64>,
@@ -169,13 +187,23 @@ pub(crate) fn unknown_where_bounded(
             *x = f64::NAN;
         }
     }
+    let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
+    let mut unknown = vec![false; n_labels];
+    for ((&l, h), x) in label.iter().zip(h_um.data()).zip(u_um.data()) {
+        if (l as usize) < n_labels && h.is_finite() && x.is_nan() {
+            unknown[l as usize] = true;
+        }
+    }
+    let nx = u_um.nx();
     let foot_unknown = |l: usize| feet.get(l).is_some_and(|f| f.u_um.is_nan());
-    for f in features
-        .iter_mut()
-        .filter(|f| f.over_range_px > 0 || foot_unknown(f.label))
-    {
-        f.peak_u_um = None;
-        f.volume_u_um3 = None;
+    for f in features.iter_mut() {
+        let peak_u = u_um.data().get(f.peak_px[1] * nx + f.peak_px[0]);
+        if f.over_range_px > 0 || foot_unknown(f.label) || peak_u.is_some_and(|u| u.is_nan()) {
+            f.peak_u_um = None;
+        }
+        if f.over_range_px > 0 || unknown[f.label] {
+            f.volume_u_um3 = None;
+        }
     }
 }
 
@@ -190,16 +218,17 @@ mod tests {
         let h = Grid::from_vec(6, 1, 1.0, vec![0.5, 1.0, 2.0, 3.0, 1.5, 4.0]).unwrap();
         let label = [1, 1, 1, 1, 1, 2];
         let over = [false, false, true, false, false, false];
-        let b = downstream_of_over_range(Some(&over), &label, &h);
+        let b = downstream_of_over_range(Some(&over), &[], &label, &h);
         assert_eq!(b, [false, false, true, true, false, false]);
-        assert!(downstream_of_over_range(None, &label, &h).is_empty());
+        assert!(downstream_of_over_range(None, &[], &label, &h).is_empty());
     }
 
     /// (The features' peak and volume U: `tests/other_system.rs`.)
     #[test]
     fn bounded_heights_have_no_u() {
         let mut u = Grid::from_vec(3, 1, 1.0, vec![0.1, 0.2, 0.3]).unwrap();
-        unknown_where_bounded(&mut [], &[false, true, false], &[], &mut u);
+        let h = Grid::from_vec(3, 1, 1.0, vec![1.0; 3]).unwrap();
+        unknown_where_bounded(&mut [], &[1; 3], &h, &[false, true, false], &[], &mut u);
         assert!(u.data()[1].is_nan() && u.data()[0] == 0.1 && u.data()[2] == 0.3);
     }
 }

@@ -53,8 +53,9 @@
 //! image's θ noise over the ring's pixels
 //! ([`crate::reconstruct::uncertainty::theta_noise_deg`]) with the calibration's
 //! local error at the ring's θ (one error for all its pixels; `u_cal_deg`, from the
-//! sweep's in-fit residuals around that θ). The foot is the draws' median, their
-//! half 68 % interval part of its u: the curvature behind κ is a difference of
+//! sweep's in-fit residuals around that θ). The foot stays the estimate from the
+//! measured rings; half the draws' central 68 % interval, with their median's shift
+//! from it, is its part of u: the curvature behind κ is a difference of
 //! differences of the rings, which a calibration off by 0.002° at one ring can
 //! double on a low tail. Where over 16 % of the draws cannot be read, the range of
 //! shapes κ = 0 … 1.5 through a straight line fitted to the rings stands in.
@@ -133,8 +134,10 @@ struct Rings {
 }
 
 /// Every feature's [`Foot`] (index = label, 0 unused), from the angles (θ, degrees),
-/// the solved heights `h_um` and the dead zone (see the module doc). A steep rim
-/// (three times the dead zone's slope or more: a contact line) has no foot.
+/// the solved heights `h_um`, the dead zone and the calibration's local standard
+/// error at a θ, `u_cal_deg` (degrees; see the module doc). A steep rim (three times
+/// the dead zone's slope or more: a contact line) has no foot; a feature too small
+/// for the rings has an unknown one (u NaN).
 pub fn feet(
     theta_deg: &Grid<f64>,
     h_um: &Grid<f64>,
@@ -151,7 +154,13 @@ pub fn feet(
     let rims = if width.iter().all(|&w| w == 1) {
         first
     } else {
-        rings(theta_deg, h_um, label, &depth, &width, noise.data())
+        // Wider rings where the feature is deep enough for them; rings of one pixel
+        // where the wide ones past the rim come out too thin to read.
+        let wide = rings(theta_deg, h_um, label, &depth, &width, noise.data());
+        wide.into_iter()
+            .zip(first)
+            .map(|(w, one)| if spacing_px(&w[0]).is_some() { w } else { one })
+            .collect()
     };
     rims.iter()
         .enumerate()
@@ -165,9 +174,9 @@ pub fn feet(
 }
 
 /// One feature's foot from its whole rim `rims[0]` and its sectors (see the module
-/// doc): the fitted tail's height, read over [`RESAMPLES`] draws of the rings' mean
-/// slopes within their noise and calibration uncertainty (the median, and half the
-/// central 68 % interval as its part of u); the range of tail shapes through the
+/// doc): the fitted tail's height from the measured rings, with [`RESAMPLES`] draws
+/// of the rings' mean slopes within their noise and calibration uncertainty (half
+/// their central 68 % interval and their median's shift as its part of u); the range of tail shapes through the
 /// straight line where the draws cannot be read; and never an uncertainty above the
 /// bound by the feature's size.
 fn foot_of(
@@ -209,9 +218,9 @@ fn foot_of(
             return Some((f, f));
         }
         let hi = long.max(f).min(cap_um);
-        // A slope that bends towards its maximum (α″ ≤ 0) is no tail: the fit is
-        // no lower bound.
-        Some((if ell.is_finite() { f.min(hi) } else { 0.0 }, hi))
+        // A slope that bends towards its maximum (α″ ≤ 0) is no tail, nor one the
+        // size cuts short: the fit is no lower bound there.
+        Some((if ell.is_finite() && f <= hi { f } else { 0.0 }, hi))
     };
     let estimate = |s: &Rings| range_of(s).map(|(lo, hi)| (lo + hi) / 2.0);
     let drawn = resampled_um(r, &sigma, seed, &estimate);
@@ -732,6 +741,8 @@ mod tests {
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
                 "{px} µm: {f:?} vs {truth}"
             );
+            // Uniform from none to twice the estimate: u = f/√3, not the size's bound.
+            assert!(f.u_um < 0.65 * truth, "{px} µm: {f:?} vs {truth}");
         }
     }
 

@@ -321,41 +321,11 @@ impl ReconstructJob {
                 ));
             }
         }
-        let dead_deg = a.dead_zone_deg();
-        // The feet read slopes ring by ring: what moves one ring against the next is
-        // the curve's local error (the band where the file does not record it).
-        let u_cal = |t: f64| {
-            a.calibration_u.as_ref().map_or(0.0, |c| {
-                c.residuals
-                    .local_deg(t)
-                    .unwrap_or_else(|| c.residuals.u_theta_deg(t))
-            })
-        };
-        let mut feet =
-            crate::reconstruct::feet::feet(&a.theta_deg, &r.height_um, &r.label, dead_deg, &u_cal);
-        // A feature solved from its contact line has no swallowed foot (the two stages
-        // judge a rim's steepness from different pixels; the line's fit decides).
-        for f in r.features.iter().filter(|f| f.contact_line.is_some()) {
-            if let Some(foot) = feet.get_mut(f.label) {
-                *foot = crate::reconstruct::feet::Foot::default();
-            }
-        }
-        let specks: Vec<String> = r
-            .features
-            .iter()
-            .filter(|f| feet.get(f.label).is_some_and(|ft| ft.u_um.is_nan()))
-            .map(|f| f.label.to_string())
-            .collect();
-        if !specks.is_empty() && self.uncertainty && a.calibration_u.is_some() {
-            warnings.push(format!(
-                "{} feature(s) ({}) too small to read the foot the dead zone hides (under 3 pixels a ring inside the rim: a speck of noise over the threshold, or a piece of another feature's foot): their U is unknown (NaN); a finer pixel or less noise reads them",
-                specks.len(),
-                specks.join(", ")
-            ));
-        }
+        let feet = self.feet_stage(a, &r, warnings);
         let mut u = self.uncertainty_stage(a, solver, &r, &feet)?;
         let bounded = downstream_of_over_range(
             a.over_range.as_ref().map(|(m, _)| m.as_slice()),
+            &r.features,
             &r.label,
             &r.height_um,
         );
@@ -374,9 +344,56 @@ impl ReconstructJob {
                 &background_aliased(a, &r.label),
                 u_um,
             );
-            unknown_where_bounded(&mut features, &bounded, &feet, u_um);
+            unknown_where_bounded(&mut features, &r.label, &h, &bounded, &feet, u_um);
         }
         Ok((features, h, r.ambiguous, u))
+    }
+
+    /// Every feature's foot ([`crate::reconstruct::feet`]), none for one solved from
+    /// its contact line, and a warning naming those too small to read.
+    fn feet_stage(
+        &self,
+        a: &AngleInput,
+        r: &HeightResult,
+        warnings: &mut Vec<String>,
+    ) -> Vec<crate::reconstruct::feet::Foot> {
+        // The feet read slopes ring by ring: what moves one ring against the next is
+        // the curve's local error (the band where the file does not record it).
+        let u_cal = |t: f64| {
+            a.calibration_u.as_ref().map_or(0.0, |c| {
+                c.residuals
+                    .local_deg(t)
+                    .unwrap_or_else(|| c.residuals.u_theta_deg(t))
+            })
+        };
+        let (theta, dead_deg) = (&a.theta_deg, a.dead_zone_deg());
+        let mut feet =
+            crate::reconstruct::feet::feet(theta, &r.height_um, &r.label, dead_deg, &u_cal);
+        // A feature solved from its contact line has no swallowed foot (the two stages
+        // judge a rim's steepness from different pixels; the line's fit decides).
+        for f in r.features.iter().filter(|f| f.contact_line.is_some()) {
+            if let Some(foot) = feet.get_mut(f.label) {
+                *foot = crate::reconstruct::feet::Foot::default();
+            }
+        }
+        let specks: Vec<String> = r
+            .features
+            .iter()
+            .filter(|f| feet.get(f.label).is_some_and(|ft| ft.u_um.is_nan()))
+            .map(|f| f.label.to_string())
+            .collect();
+        if !specks.is_empty() && self.uncertainty && a.calibration_u.is_some() {
+            let listed = if specks.len() > 10 {
+                format!("{}, …", specks[..10].join(", "))
+            } else {
+                specks.join(", ")
+            };
+            warnings.push(format!(
+                "{} feature(s) ({listed}) too small to read the foot the dead zone hides (under 3 pixels a ring inside the rim: a speck of noise over the threshold, or a piece of another feature's foot): their U is unknown (NaN); a finer pixel or less noise reads them",
+                specks.len()
+            ));
+        }
+        feet
     }
 
     /// Heights of every feature, with over-range pixels solved at the top of the range;
@@ -520,18 +537,20 @@ impl ReconstructJob {
         u_um: &mut Grid<f64>,
     ) -> Result<(), ReconstructError> {
         let (nx, ny) = (r.height_um.nx(), r.height_um.ny());
-        let cut: Vec<bool> = (0..r.label.len())
-            .map(|l| {
-                r.features
-                    .iter()
-                    .any(|f| f.label == l && f.touches_frame && f.stands_on.is_none())
-            })
-            .collect();
+        let n_labels = r.features.iter().map(|f| f.label + 1).max().unwrap_or(0);
+        let mut cut = vec![false; n_labels];
+        for f in r.features.iter() {
+            cut[f.label] = f.touches_frame && f.stands_on.is_none();
+        }
         let mut pins = self.references.clone();
-        for k in 0..nx * ny {
-            let (x, y) = (k % nx, k / nx);
-            let edge = x == 0 || y == 0 || x + 1 == nx || y + 1 == ny;
-            if edge && cut.get(r.label[k] as usize).copied().unwrap_or(false) {
+        let mut seen: std::collections::HashSet<(usize, usize)> =
+            pins.iter().map(|p| (p.x, p.y)).collect();
+        let border = (0..nx)
+            .flat_map(|x| [(x, 0), (x, ny - 1)])
+            .chain((0..ny).flat_map(|y| [(0, y), (nx - 1, y)]));
+        for (x, y) in border {
+            let l = r.label[y * nx + x] as usize;
+            if cut.get(l).copied().unwrap_or(false) && seen.insert((x, y)) {
                 pins.push(Pin {
                     x,
                     y,
@@ -542,10 +561,20 @@ impl ReconstructJob {
         if pins.len() == self.references.len() {
             return Ok(());
         }
-        let lo = self.solve_pinned(a, &a.theta_deg, solver, &pins)?;
+        let Ok(lo) = self.solve_pinned(a, &a.theta_deg, solver, &pins) else {
+            // No lower bound to be had (a pin the cut makes unreachable): unknown.
+            for (u, &l) in u_um.data_mut().iter_mut().zip(&r.label) {
+                if cut.get(l as usize).copied().unwrap_or(false) {
+                    *u = f64::NAN;
+                }
+            }
+            return Ok(());
+        };
         for (k, u) in u_um.data_mut().iter_mut().enumerate() {
             let range = (r.height_um.data()[k] - lo.height_um.data()[k]).abs();
-            if r.label[k] > 0 && range > 0.0 {
+            if r.label[k] > 0 && range.is_nan() {
+                *u = f64::NAN;
+            } else if r.label[k] > 0 && range > 0.0 {
                 *u += range;
             }
         }

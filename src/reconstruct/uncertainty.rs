@@ -30,18 +30,21 @@
 //! surface at 256² with exact angles), estimated as the difference from a solve of the
 //! same angles by fmm2's defect correction (fmm2dc1; fmm2dc2 where fmm2dc1 is the
 //! solver): an upper bound on camera images, where the correction also moves with the
-//! noise. Three extra solves in all; a part that is not finite makes U NaN (unknown),
-//! never 0. u² = u_random² + u_systematic² + u_solve² + u_foot² + (u_rel·h)².
+//! noise. Three extra solves in all (a fourth for a frame cut, below); a part that is
+//! not finite makes U NaN (unknown), never 0. U = k·u with u² = u_random² +
+//! u_systematic² + u_solve² + u_foot² + (u_rel·h)², plus a frame cut's range.
 //!
 //! **Bounds, not errors** (`reconstruct::job`). A feature cut by the frame is solved
 //! from inside it only: its heights near the cut are the least over paths within the
 //! frame, an upper bound of the magnitude where the true path comes from beyond. A
 //! fourth solve pins the cut's pixels at the level (the least the truth can be there)
-//! and U grows by the range between the two, so the truth stays inside (a feature
-//! standing on another is left as it is). Heights resting on slopes over the range
-//! are lower bounds by an unknown amount: U is NaN there (along a characteristic |h|
-//! only grows, so: the feature's pixels at or above the lowest of its over-range
-//! pixels), and such a feature has no U of its peak or volume.
+//! and U grows by the range between the two, added to U (a bound, not a deviation),
+//! so the truth stays inside; U is NaN where that solve fails or leaves a pixel
+//! unreached (a feature standing on another and cut itself is left as it is).
+//! Heights resting on slopes over the range are lower bounds by an unknown amount: U
+//! is NaN there (along a characteristic the height away from the feature's base only
+//! grows, so: the feature's pixels at or above the lowest of its over-range pixels),
+//! and such a feature has no U of its peak or volume.
 
 use crate::grid::Grid;
 
@@ -265,7 +268,8 @@ pub fn expanded_um(
 
 /// How well `uncertainty.tiff` covers the truth on one frame: valid feature pixels
 /// (U > 0: the level background is h = 0 by definition), those whose true height lies
-/// within ±U, and the absolute errors and U of them all (for medians).
+/// within ±U, the absolute errors and U of them all (for medians), and the pixels
+/// with a height whose U is unknown (NaN), which the share leaves out.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Coverage {
     /// Feature pixels with a valid height.
@@ -276,6 +280,8 @@ pub struct Coverage {
     pub errors_um: Vec<f64>,
     /// U of every pixel counted, µm.
     pub u_um: Vec<f64>,
+    /// Pixels with a valid height and an unknown U.
+    pub unknown: usize,
 }
 
 impl Coverage {
@@ -283,7 +289,9 @@ impl Coverage {
     pub fn add(&mut self, truth: &Grid<f32>, h: &Grid<f32>, u: &Grid<f32>) {
         for ((&t, &v), &uu) in truth.data().iter().zip(h.data()).zip(u.data()) {
             let (t, v, uu) = (t as f64, v as f64, uu as f64);
-            if v.is_finite() && uu > 0.0 {
+            if v.is_finite() && uu.is_nan() {
+                self.unknown += 1;
+            } else if v.is_finite() && uu > 0.0 {
                 self.pixels += 1;
                 self.covered += usize::from((t - v).abs() <= uu);
                 self.errors_um.push((t - v).abs());
@@ -295,6 +303,12 @@ impl Coverage {
     /// The share of pixels covered.
     pub fn share(&self) -> f64 {
         self.covered as f64 / self.pixels.max(1) as f64
+    }
+
+    /// The share of the pixels with a height and a U or an unknown one whose U is
+    /// unknown.
+    pub fn unknown_share(&self) -> f64 {
+        self.unknown as f64 / (self.pixels + self.unknown).max(1) as f64
     }
 
     /// The median |error| and the median U, µm.
