@@ -139,9 +139,6 @@ pub(crate) fn downstream_of_over_range(
     label: &[u32],
     h_um: &Grid<f64>,
 ) -> Vec<bool> {
-    let Some(over) = over else {
-        return vec![];
-    };
     let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
     let mut away = vec![(0.0, 1.0); n_labels];
     for f in features.iter().filter(|f| f.label < n_labels) {
@@ -152,11 +149,16 @@ pub(crate) fn downstream_of_over_range(
         };
         away[f.label] = (f.base_height_um, sign);
     }
+    over.map_or_else(Vec::new, |over| downstream_of(over, &away, label, h_um))
+}
+
+/// [`downstream_of_over_range`] with each label's (base µm, sign) in `away`.
+fn downstream_of(over: &[bool], away: &[(f64, f64)], label: &[u32], h_um: &Grid<f64>) -> Vec<bool> {
     let rise = |k: usize, l: u32| {
         let (base, sign) = away[l as usize];
         sign * (h_um.data()[k] - base)
     };
-    let mut lowest = vec![f64::INFINITY; n_labels];
+    let mut lowest = vec![f64::INFINITY; away.len()];
     for (k, &l) in label.iter().enumerate() {
         let v = rise(k, l);
         if over[k] && l > 0 && v.is_finite() {
@@ -221,6 +223,18 @@ mod tests {
         let b = downstream_of_over_range(Some(&over), &[], &label, &h);
         assert_eq!(b, [false, false, true, true, false, false]);
         assert!(downstream_of_over_range(None, &[], &label, &h).is_empty());
+    }
+
+    /// A pit on a 5 µm mesa (label 2 stands on base 5 as a dent): its heights fall
+    /// from 5 µm, and those past its over-range pixel at 4 µm are the bounds, the
+    /// deeper ones (|h| smaller), not the shallower ones as |h| would say.
+    #[test]
+    fn a_dent_on_a_mesa_is_bounded_below_its_over_range_pixel() {
+        let h = Grid::from_vec(5, 1, 1.0, vec![5.0, 4.5, 4.0, 3.5, 3.0]).unwrap();
+        let (label, over) = ([2; 5], [false, false, true, false, false]);
+        let away = [(0.0, 1.0), (0.0, 1.0), (5.0, -1.0)];
+        let b = downstream_of(&over, &away, &label, &h);
+        assert_eq!(b, [false, false, true, true, true]);
     }
 
     /// (The features' peak and volume U: `tests/other_system.rs`.)
