@@ -134,8 +134,10 @@ struct Rings {
 }
 
 /// Every feature's [`Foot`] (index = label, 0 unused), from the angles (θ, degrees),
-/// the solved heights `h_um`, the dead zone and the calibration's local standard
-/// error at a θ, `u_cal_deg` (degrees; see the module doc). A steep rim (three times
+/// the solved heights `h_um`, the dead zone, the image's θ noise per pixel
+/// (`noise_deg`, [`crate::reconstruct::uncertainty::theta_noise_deg`]) and the
+/// calibration's local standard error at a θ, `u_cal_deg` (degrees; see the module
+/// doc). A steep rim (three times
 /// the dead zone's slope or more: a contact line) has no foot; a feature too small
 /// for the rings has an unknown one (u NaN).
 pub fn feet(
@@ -143,12 +145,13 @@ pub fn feet(
     h_um: &Grid<f64>,
     label: &[u32],
     dead_deg: f64,
+    noise_deg: &Grid<f64>,
     u_cal_deg: &dyn Fn(f64) -> f64,
 ) -> Vec<Foot> {
     let px_um = theta_deg.pixel_um();
     let a_d = (dead_deg.to_radians() / 2.0).tan();
     let depth = pixel_rings(label, theta_deg.nx(), theta_deg.ny());
-    let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta_deg, label, dead_deg);
+    let noise = noise_deg;
     let first = rings(theta_deg, h_um, label, &depth, &[], noise.data());
     let width: Vec<usize> = first.iter().map(|r| ring_width(&r[0])).collect();
     let rims = if width.iter().all(|&w| w == 1) {
@@ -551,6 +554,18 @@ fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], noise: 
 mod tests {
     use super::*;
 
+    /// [`feet`] with the θ noise the angles themselves show.
+    fn feet_of(
+        theta: &Grid<f64>,
+        h: &Grid<f64>,
+        label: &[u32],
+        dead_deg: f64,
+        u_cal_deg: &dyn Fn(f64) -> f64,
+    ) -> Vec<Foot> {
+        let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta, label, dead_deg);
+        feet(theta, h, label, dead_deg, &noise, u_cal_deg)
+    }
+
     /// A tail: the slope (radians) at s µm inside the edge, the height gained from
     /// the edge to there (µm), and the true foot: the tail's height beyond the edge.
     type Tail = (
@@ -621,7 +636,10 @@ mod tests {
     fn a_steep_rim_has_no_foot() {
         let steep: Tail = (Box::new(|_| 0.04), Box::new(|s| 0.04 * s), 0.0);
         let (theta, h, label) = disk(&steep, 2.0);
-        assert_eq!(feet(&theta, &h, &label, 0.12, &|_| 0.0)[1], Foot::default());
+        assert_eq!(
+            feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1],
+            Foot::default()
+        );
     }
 
     /// On 2, 4.7 and 9.4 µm pixels: the exponential tail (20 µm long) is 2 pixels long
@@ -631,7 +649,7 @@ mod tests {
         for px in [2.0, 4.7, 9.4] {
             for (name, tail) in tails() {
                 let (theta, h, label) = disk(&tail, px);
-                let f = feet(&theta, &h, &label, 0.12, &|_| 0.0)[1];
+                let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
                 let truth = tail.2;
                 assert!(
                     (f.correction_um - truth).abs() <= 2.0 * f.u_um,
@@ -666,7 +684,7 @@ mod tests {
                 let t = *theta.get(x, y);
                 if t > 0.0 { t + noise(y * n + x) } else { t }
             });
-            let f = feet(&noisy, &h, &label, 0.12, &|_| 0.0)[1];
+            let f = feet_of(&noisy, &h, &label, 0.12, &|_| 0.0)[1];
             let truth = tail.2;
             assert!(
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
@@ -688,7 +706,7 @@ mod tests {
         let tail = gaussian(0.0015, 150.0, r_e);
         for px in [2.0, 4.7] {
             let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
-            let f = feet(&theta, &h, &label, 0.12, &|_| 0.0)[1];
+            let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
             let truth = tail.2;
             assert!(
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
@@ -714,7 +732,7 @@ mod tests {
             let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
             let off = theta.map_par(|t| if *t > 0.0 { t + bias(*t) } else { 0.0 });
             let truth = tail.2;
-            let f = feet(&off, &h, &label, dead_deg, &|_| 0.0015 / 2f64.sqrt())[1];
+            let f = feet_of(&off, &h, &label, dead_deg, &|_| 0.0015 / 2f64.sqrt())[1];
             assert!(
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
                 "{px} µm: {f:?} vs {truth}"
@@ -735,7 +753,7 @@ mod tests {
         let tail = gaussian(a0, sigma, r_e);
         for px in [3.45, 4.7] {
             let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
-            let f = feet(&theta, &h, &label, 0.18, &|_| 0.0)[1];
+            let f = feet_of(&theta, &h, &label, 0.18, &|_| 0.0)[1];
             let truth = tail.2;
             assert!(
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
@@ -755,7 +773,7 @@ mod tests {
         let label: Vec<u32> = (0..n * n).map(|k| u32::from(k == 40)).collect();
         let theta = Grid::from_fn_par(n, n, 3.45, |x, y| if (x, y) == (4, 4) { 0.19 } else { 0.0 });
         let h = Grid::from_fn_par(n, n, 3.45, |_, _| 0.0);
-        let f = feet(&theta, &h, &label, 0.18, &|_| 0.0)[1];
+        let f = feet_of(&theta, &h, &label, 0.18, &|_| 0.0)[1];
         assert!(f.u_um.is_nan() && f.correction_um == 0.0, "{f:?}");
     }
 
@@ -763,11 +781,11 @@ mod tests {
     fn the_solved_rim_height_is_not_added_twice() {
         let (_, tail) = tails().swap_remove(0);
         let (theta, h, label) = disk(&tail, 2.0);
-        let f = feet(&theta, &h, &label, 0.12, &|_| 0.0)[1];
+        let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
         assert!(f.correction_um > 0.0, "{f:?}");
         let step = 0.3 * f.correction_um;
         let stepped = h.map_par(|v| if *v > 0.0 { v + step } else { 0.0 });
-        let g = feet(&theta, &stepped, &label, 0.12, &|_| 0.0)[1];
+        let g = feet_of(&theta, &stepped, &label, 0.12, &|_| 0.0)[1];
         assert!(
             (f.correction_um - g.correction_um - step).abs() < 1e-9,
             "{f:?} {g:?}"

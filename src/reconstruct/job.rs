@@ -321,8 +321,8 @@ impl ReconstructJob {
                 ));
             }
         }
-        let feet = self.feet_stage(a, &r, warnings);
-        let mut u = self.uncertainty_stage(a, solver, &r, &feet)?;
+        let (feet, noise_deg) = self.feet_stage(a, &r, warnings);
+        let mut u = self.uncertainty_stage(a, solver, &r, &feet, noise_deg)?;
         let bounded = downstream_of_over_range(
             a.over_range.as_ref().map(|(m, _)| m.as_slice()),
             &r.features,
@@ -350,13 +350,14 @@ impl ReconstructJob {
     }
 
     /// Every feature's foot ([`crate::reconstruct::feet`]), none for one solved from
-    /// its contact line, and a warning naming those too small to read.
+    /// its contact line, and a warning naming those too small to read; with the
+    /// image's θ noise the feet read, which the uncertainty stage reads too.
     fn feet_stage(
         &self,
         a: &AngleInput,
         r: &HeightResult,
         warnings: &mut Vec<String>,
-    ) -> Vec<crate::reconstruct::feet::Foot> {
+    ) -> (Vec<crate::reconstruct::feet::Foot>, Grid<f64>) {
         // The feet read slopes ring by ring: what moves one ring against the next is
         // the curve's local error (the band where the file does not record it).
         let u_cal = |t: f64| {
@@ -367,8 +368,9 @@ impl ReconstructJob {
             })
         };
         let (theta, dead_deg) = (&a.theta_deg, a.dead_zone_deg());
+        let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta, &r.label, dead_deg);
         let mut feet =
-            crate::reconstruct::feet::feet(theta, &r.height_um, &r.label, dead_deg, &u_cal);
+            crate::reconstruct::feet::feet(theta, &r.height_um, &r.label, dead_deg, &noise, &u_cal);
         // A feature solved from its contact line has no swallowed foot (the two stages
         // judge a rim's steepness from different pixels; the line's fit decides).
         for f in r.features.iter().filter(|f| f.contact_line.is_some()) {
@@ -393,7 +395,7 @@ impl ReconstructJob {
                 specks.len()
             ));
         }
-        feet
+        (feet, noise)
     }
 
     /// Heights of every feature, with over-range pixels solved at the top of the range;
@@ -467,6 +469,7 @@ impl ReconstructJob {
         solver: &dyn crate::solver::HeightSolver,
         r: &HeightResult,
         feet: &[crate::reconstruct::feet::Foot],
+        noise_deg: Grid<f64>,
     ) -> Result<Option<(Grid<f64>, UncertaintyBudget)>, ReconstructError> {
         use crate::reconstruct::uncertainty as unc;
         let Some(cal) = a.calibration_u.as_ref().filter(|_| self.uncertainty) else {
@@ -478,9 +481,14 @@ impl ReconstructJob {
             dead_zone_theta_deg: cal.dead_zone_theta_deg,
             pixel_u_rel: 0.0,
         };
-        let pert = unc::perturbations(&a.theta_deg, &r.label, &p, &|t| {
-            cal.residuals.u_theta_deg(t)
-        });
+        // The feet's noise map: read with the same dead zone (the calibration's).
+        let pert = unc::perturbations(
+            &a.theta_deg,
+            &r.label,
+            &p,
+            &|t| cal.residuals.u_theta_deg(t),
+            noise_deg,
+        );
         let h_rand = self.solve_heights(a, &pert.random_theta_deg, solver)?;
         let h_sys = self.solve_heights(a, &pert.systematic_theta_deg, solver)?;
         // The solve's own truncation error, bounded: the same angles through the

@@ -193,14 +193,15 @@ fn add_slope(theta_deg: f64, df: f64) -> f64 {
 }
 
 /// The two perturbed θ fields of the propagation (see the module doc); `u_cal_deg`
-/// gives the calibration's standard uncertainty at a θ (degrees).
+/// gives the calibration's standard uncertainty at a θ (degrees), `noise_deg` the
+/// image's θ noise ([`theta_noise_deg`] with `p`'s dead zone: the feet read it too).
 pub fn perturbations(
     theta_deg: &Grid<f64>,
     label: &[u32],
     p: &UncertaintyParams,
     u_cal_deg: &dyn Fn(f64) -> f64,
+    noise_deg: Grid<f64>,
 ) -> Perturbations {
-    let noise_deg = theta_noise_deg(theta_deg, label, p.dead_zone_theta_deg);
     let ds_um = theta_deg.pixel_um();
     let dead_slope = (p.dead_zone_theta_deg.to_radians() / 2.0).tan() / 3f64.sqrt();
     let mut random = theta_deg.clone();
