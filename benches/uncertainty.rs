@@ -1,8 +1,9 @@
 //! Monte Carlo coverage of the expanded uncertainty (issue #15), the full table for
 //! BENCHMARKS.md: `cargo build --release && cargo bench --bench uncertainty`. Each
 //! shipped scene (and those of `calib-data/scenes/coverage/`: fine and coarse pixels,
-//! low bumps, droplets, beads, merged bumps, features cut by the frame) is rendered by
-//! the real `simulate` binary five times, each with its
+//! low bumps, droplets, beads, merged bumps, features cut by the frame, low Gaussians
+//! a few pixels across) is rendered by the real `simulate` binary five times, each
+//! with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
 //! `gonio-calibrate --simulate --seed 100+i`); per scene: the share of valid feature
@@ -56,6 +57,7 @@ fn main() {
             ("coverage/coarse-9um", &[]),
             ("coverage/coarse-caps", &[]),
             ("coverage/frame-cut", &[]),
+            ("coverage/small-gauss", &[]),
         ],
         &mut missed,
     );
@@ -70,6 +72,7 @@ fn main() {
             ("coverage/low-bumps", &[]),
             ("coverage/caps", &[]),
             ("coverage/frame-cut", &[]),
+            ("coverage/small-gauss", &[]),
         ],
         &mut missed,
     );

@@ -1,8 +1,9 @@
 //! Monte Carlo check of `uncertainty.tiff` and `peak_u_um` (issue #15, small version;
 //! the full table, with independent calibrations and exposures, is `cargo bench
 //! --bench uncertainty` in BENCHMARKS.md): renders of the inspection scene (Gaussian
-//! bump and dent, bead, droplet) and of the paper's surface (Eq. 8, a linear foot)
-//! with different noise seeds, reconstructed by the real binaries; the true height
+//! bump and dent, bead, droplet), of the paper's surface (Eq. 8, a linear foot) and
+//! of two coverage scenes (bumps cut by the frame, low Gaussians a few pixels
+//! across) with different noise seeds, reconstructed by the real binaries; the true height
 //! must lie within ±U at every feature peak and on at least 92 % of the valid feature
 //! pixels, U must not be vacuous (median U ≤ 3 × the median error), and the foot
 //! correction must bring every peak within 0.3 % of the truth.
@@ -80,6 +81,60 @@ fn expanded_uncertainty_covers_features_cut_by_the_frame() {
         cov.pixels
     );
     assert_eq!(cov.unknown, 0, "pixels with a height and no U");
+}
+
+/// Low Gaussians a few pixels across (`coverage/small-gauss`: σ 15 … 50 µm on 4.7 µm
+/// pixels, rims at 2.3 … 3σ): the foot's rings reached their flanks, the foot read
+/// up to 66 % short within a u of 10 %, and 69 … 78 % of the pixels lay within ±U.
+/// Every peak with a U and at least 92 % of the pixels are within ±U now (the two
+/// bumps too steep for their pixels have no U and are left out).
+#[test]
+fn expanded_uncertainty_covers_small_low_gaussians() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = root().join("calib-data/scenes/coverage/small-gauss.json");
+    let mut cov = Coverage::default();
+    for seed in ["1", "2", "3"] {
+        let (sim, rec) = (
+            dir.path().join(format!("s{seed}")),
+            dir.path().join(format!("r{seed}")),
+        );
+        simulate(scene.to_str().unwrap(), &sim, &["--seed", seed]);
+        let o = reconstruct_image(
+            &sim.join("image.png"),
+            &rec,
+            &["--outputs", "height,uncertainty"],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
+        cov.add(
+            &truth,
+            &read_f32_tiff(&rec.join("height.tiff")).unwrap(),
+            &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(rec.join("summary.json")).unwrap())
+                .unwrap();
+        for f in summary["features"].as_array().unwrap() {
+            let Some(pu) = f["peak_u_um"].as_f64() else {
+                continue;
+            };
+            let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
+            let (t, peak) = (
+                truth.get(x, y).abs() as f64,
+                f["peak_height_um"].as_f64().unwrap(),
+            );
+            assert!(
+                (peak - t).abs() <= pu,
+                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
+            );
+        }
+    }
+    assert!(
+        cov.share() >= 0.92,
+        "{:.1} % of {} pixels",
+        100.0 * cov.share(),
+        cov.pixels
+    );
 }
 
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)

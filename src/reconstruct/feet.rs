@@ -25,13 +25,16 @@
 //! (6 % at 2.5σ). Less the height the
 //! quadratic gains from the rim to that point, it is the rim's height. Its standard
 //! uncertainty is the spread of the same estimate over [`SECTORS`] sectors of the rim
-//! (how much the foot under a pixel can differ from the feature's), with a
+//! (how much the foot under a pixel can differ from the feature's; less the part
+//! the noise of each sector's own pixels explains, from draws as below), with a
 //! [`MODEL_U_REL`] model term (the Gaussian's deviation, the spacing's reading, the
 //! extrapolation to the rim), larger for a tail only a few pixels long
 //! ([`SHARP_TAIL_PX2`]); the unit tests put linear, exponential and Gaussian tails on
 //! 2, 4.7 and 9.4 µm pixels, and the coverage bench checks the simulated scenes.
 //! Where the rim's slope is over [`WIDE_FOOT_SHARE`] of the feature's largest (a low
-//! bump, its rim near its steepest circle), the slope inside cannot tell the tail: the
+//! bump, its rim near its steepest circle), or the innermost ring's over
+//! [`INNER_RING_SHARE`] (rings that reach the flank of a bump a few pixels across),
+//! the slope inside cannot tell the tail: the
 //! foot is taken uniform up to the larger of the family's height and that of an
 //! exponential fall from the rim (κ at least 1), within the bound by the size below,
 //! from the family's height where the slope inside still bends like a tail (α″ > 0),
@@ -80,6 +83,15 @@ pub const MAX_RING_WIDTH: usize = 6;
 /// be anything from a fall at once to an exponential one, and the foot is taken
 /// uniform over that range.
 pub const WIDE_FOOT_SHARE: f64 = 0.3;
+
+/// Where the innermost ring's slope is more than this share of the feature's
+/// largest, the rings reach past the tail into the feature's flank (a bump a few
+/// pixels across, or a Gaussian whose rim lies inside 2.6σ): its bend there says
+/// little of the tail beyond the rim, and the foot is taken uniform over the range of
+/// tails as for [`WIDE_FOOT_SHARE`]. On exact Gaussian tails (σ of 4 … 60 pixels,
+/// rims at 2.25 … 2.6σ) the family's height fell 14 … 72 % short where this share
+/// was 0.39 … 0.87, beyond its model term; under it, within [`MODEL_U_REL`].
+pub const INNER_RING_SHARE: f64 = 0.35;
 
 /// The largest shape κ a tail is read with (κ → 2 is a power law whose height does
 /// not converge).
@@ -214,7 +226,8 @@ fn foot_of(
     };
     // Where the rim is near the feature's steepest slope, the slope inside cannot
     // tell the tail: uniform over the range of tails (see the module doc).
-    let wide = a_rim > WIDE_FOOT_SHARE * r.alpha_max;
+    let inner = r.alpha[RINGS - 1] / r.n[RINGS - 1] as f64;
+    let wide = a_rim > WIDE_FOOT_SHARE * r.alpha_max || inner > INNER_RING_SHARE * r.alpha_max;
     let range_of = |s: &Rings| {
         let (f, ell, long) = tail_um(s, px_um, true)?;
         if !wide {
@@ -236,11 +249,11 @@ fn foot_of(
         // ℓ in rings: four rings follow a bend over so many of them.
         let ell = ell_px / r.width as f64;
         let model = (MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell * ell)) * f).max(range);
-        let spread = spread_um(&rims[1..], px_um, f);
+        let spread = spread_um(&rims[1..], px_um, f, seed);
         consider((f, spread.hypot(model).hypot(noise)));
     } else if let Some((lo, hi)) = shape_range_um(r, px_um) {
         let f = (lo + hi) / 2.0;
-        let spread = spread_um(&rims[1..], px_um, f);
+        let spread = spread_um(&rims[1..], px_um, f, seed);
         consider((f, ((hi - lo) / 12f64.sqrt()).hypot(spread)));
     }
     Foot {
@@ -249,21 +262,35 @@ fn foot_of(
     }
 }
 
-/// The standard deviation of the sectors' rim heights (µm): how much the foot under
-/// a pixel can differ from the feature's; half of `foot_um` where fewer than half
-/// the sectors can be read.
-fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64) -> f64 {
-    let v: Vec<f64> = sectors
-        .iter()
-        .filter_map(|s| tail_um(s, px_um, false))
-        .map(|(f, _, _)| f)
-        .collect();
+/// The standard deviation of the sectors' rim heights (µm) less the part their own
+/// noise explains (the mean variance of [`resampled_um`] draws of each sector's
+/// rings with the image's noise; the calibration's error is common to all): how
+/// much the foot under a pixel can differ from the feature's; half of `foot_um`
+/// where fewer than half the sectors can be read.
+fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64, seed: u64) -> f64 {
+    let estimate = |s: &Rings| tail_um(s, px_um, false).map(|(f, _, _)| f);
+    let v: Vec<f64> = sectors.iter().filter_map(estimate).collect();
     if v.len() * 2 < sectors.len() {
         return 0.5 * foot_um;
     }
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
-    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    let scatter = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    // Each sector's estimate moves with the noise of its own few pixels: that part of
+    // the scatter is no difference of the foot (method of moments: the scatter's
+    // expectation is the feet's own variance plus the sectors' mean noise variance).
+    let noise: Vec<f64> = sectors
+        .iter()
+        .filter(|s| estimate(s).is_some())
+        .filter_map(|s| resampled_um(s, &ring_sigma(s, &|_| 0.0), seed, &estimate))
+        .map(|(_, half)| half * half)
+        .collect();
+    let own = if noise.is_empty() {
+        0.0
+    } else {
+        noise.iter().sum::<f64>() / noise.len() as f64
+    };
+    (scatter - own).max(0.0).sqrt()
 }
 
 /// How many draws of the rings' mean slopes the foot's Monte Carlo reads.
@@ -690,7 +717,10 @@ mod tests {
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
                 "{px} µm: {f:?} vs {truth}"
             );
-            assert!(f.u_um < 0.3 * truth, "{px} µm: {f:?} vs {truth}");
+            // A round bump's sectors differ by their own pixels' noise only, which the
+            // draws already hold: u is the model's 10 %, not the sectors' scatter
+            // (0.135 of the foot when that was counted as a difference of feet).
+            assert!(f.u_um < 0.12 * truth, "{px} µm: {f:?} vs {truth}");
         }
     }
 
@@ -761,6 +791,31 @@ mod tests {
             );
             // Uniform from none to twice the estimate: u = f/√3, not the size's bound.
             assert!(f.u_um < 0.65 * truth, "{px} µm: {f:?} vs {truth}");
+        }
+    }
+
+    /// Gaussians a few pixels across (σ 25 … 50 µm on 4.7 µm pixels) whose rim lies
+    /// at 2.3 … 2.6σ: the rings reach the flank, where the slope no longer bends like
+    /// the tail, and the family's height fell 21 … 66 % short with a u of 10 … 13 %
+    /// in five of the nine (4 % of the pixels covered on such a bump in a simulated
+    /// image). Where the innermost ring is over [`INNER_RING_SHARE`] of the largest
+    /// slope the foot takes the range of tails.
+    #[test]
+    fn a_small_gaussian_whose_rings_reach_its_flank_is_covered() {
+        let (px, a_d) = (4.7, (0.06f64).to_radians().tan());
+        for sigma in [25.0f64, 35.0, 50.0] {
+            for x in [2.3, 2.45, 2.6] {
+                let r_px = (x * sigma / px).round() as usize;
+                let tail = gaussian(1.05 * a_d, sigma, r_px as f64 * px);
+                let (theta, h, label) = disk_of(&tail, px, r_px);
+                let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
+                let truth = tail.2;
+                assert!(
+                    (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                    "σ {sigma} µm, rim {x}σ: {f:?} vs {truth}"
+                );
+                assert!(f.u_um < truth, "σ {sigma} µm, rim {x}σ: {f:?} vs {truth}");
+            }
         }
     }
 
