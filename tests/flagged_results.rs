@@ -430,3 +430,46 @@ fn a_crater_is_flagged_ambiguous_until_its_floor_is_pinned() {
         "pinned crater off by {worst} µm of {height}"
     );
 }
+
+/// A calibration file from before `residuals.local` (the sweep's in-fit residuals
+/// the feet read): the feet's U falls back to the band, wider than the sweep shows
+/// (3 × on the inspection sample), and nothing said so. Now a warning names the
+/// file's gap and the refit;
+/// the shipped file, which records them, gets none.
+#[test]
+fn a_calibration_without_local_residuals_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let fit = root().join("calib-data/calibration/fit.json");
+    let mut old: Value = serde_json::from_slice(&std::fs::read(&fit).unwrap()).unwrap();
+    old["residuals"]
+        .as_object_mut()
+        .unwrap()
+        .remove("local")
+        .expect("the shipped file records residuals.local");
+    let old_fit = dir.path().join("old-fit.json");
+    std::fs::write(&old_fit, serde_json::to_vec(&old).unwrap()).unwrap();
+    let image = root().join("calib-data/samples/inspection-mix.png");
+    let (a, b) = (dir.path().join("old"), dir.path().join("new"));
+    let run = |fit: &Path, out: &Path| {
+        ok(&reconstruct(&[
+            "--calib",
+            fit.to_str().unwrap(),
+            image.to_str().unwrap(),
+            "--outputs",
+            "height",
+            "-o",
+            out.to_str().unwrap(),
+        ]))
+    };
+    let (stderr_old, _) = (run(&old_fit, &a), run(&fit, &b));
+    let said = |out: &Path| {
+        summary(out)["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("residuals.local"))
+    };
+    assert!(said(&a), "{}", summary(&a)["warnings"]);
+    assert!(stderr_old.contains("residuals.local"), "{stderr_old}");
+    assert!(!said(&b), "{}", summary(&b)["warnings"]);
+}
