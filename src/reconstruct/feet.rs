@@ -26,7 +26,8 @@
 //! quadratic gains from the rim to that point, it is the rim's height. Its standard
 //! uncertainty is the spread of the same estimate over [`SECTORS`] sectors of the rim
 //! (how much the foot under a pixel can differ from the feature's; less the part
-//! the noise of each sector's own pixels explains, from draws as below), with a
+//! the noise of each sector's own pixels explains, from draws as below, at most
+//! ¾ of it), with a
 //! [`MODEL_U_REL`] model term (the Gaussian's deviation, the spacing's reading, the
 //! extrapolation to the rim), larger for a tail only a few pixels long
 //! ([`SHARP_TAIL_PX2`]); the unit tests put linear, exponential and Gaussian tails on
@@ -263,10 +264,10 @@ fn foot_of(
 }
 
 /// The standard deviation of the sectors' rim heights (µm) less the part their own
-/// noise explains (the mean variance of [`resampled_um`] draws of each sector's
-/// rings with the image's noise; the calibration's error is common to all): how
-/// much the foot under a pixel can differ from the feature's; half of `foot_um`
-/// where fewer than half the sectors can be read.
+/// noise explains (the mean variance of [`draws_um`] of each sector's rings with the
+/// image's noise, at most ¾ of the scatter; the calibration's error is common to
+/// all): how much the foot under a pixel can differ from the feature's; half of
+/// `foot_um` where fewer than half the sectors can be read.
 fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64, seed: u64) -> f64 {
     let estimate = |s: &Rings| tail_um(s, px_um, false).map(|(f, _, _)| f);
     let v: Vec<f64> = sectors.iter().filter_map(estimate).collect();
@@ -276,21 +277,31 @@ fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64, seed: u64) -> f64 {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
     let scatter = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    // Each sector's estimate moves with the noise of its own few pixels: that part of
-    // the scatter is no difference of the foot (method of moments: the scatter's
-    // expectation is the feet's own variance plus the sectors' mean noise variance).
-    let noise: Vec<f64> = sectors
-        .iter()
-        .filter(|s| estimate(s).is_some())
-        .filter_map(|s| resampled_um(s, &ring_sigma(s, &|_| 0.0), seed, &estimate))
-        .map(|(_, half)| half * half)
+    // Each sector's estimate moves with the noise of its own few pixels, which is no
+    // difference of the foot: the scatter's expectation is the feet's own variance
+    // plus the sectors' mean noise variance (method of moments). Each sector draws
+    // with its own seed; one with any unreadable draw is left out (its interval
+    // would be too wide), and at most ¾ of the scatter is taken as noise (the noise
+    // map also holds some of a small bump's real bend).
+    let noise: Vec<f64> = (0u64..)
+        .zip(sectors)
+        .filter(|(_, s)| estimate(s).is_some())
+        .map(|(k, s)| {
+            let seed = seed * (SECTORS as u64 + 1) + k + 1;
+            draws_um(s, &ring_sigma(s, &|_| 0.0), seed, &estimate)
+        })
+        .filter(|d| d.last().is_some_and(|v| v.is_finite()))
+        .map(|d| {
+            let q = |p: f64| d[((RESAMPLES - 1) as f64 * p).round() as usize];
+            ((q(0.84) - q(0.16)) / 2.0).powi(2)
+        })
         .collect();
     let own = if noise.is_empty() {
         0.0
     } else {
         noise.iter().sum::<f64>() / noise.len() as f64
     };
-    (scatter - own).max(0.0).sqrt()
+    (scatter - own.min(0.75 * scatter)).sqrt()
 }
 
 /// How many draws of the rings' mean slopes the foot's Monte Carlo reads.
@@ -307,6 +318,20 @@ fn resampled_um(
     seed: u64,
     estimate: &dyn Fn(&Rings) -> Option<f64>,
 ) -> Option<(f64, f64)> {
+    let v = draws_um(r, sigma, seed, estimate);
+    let q = |p: f64| v[((RESAMPLES - 1) as f64 * p).round() as usize];
+    let (lo, mid, hi) = (q(0.16), q(0.5), q(0.84));
+    hi.is_finite().then(|| (mid, (hi - lo) / 2.0))
+}
+
+/// The [`RESAMPLES`] draws of [`resampled_um`], sorted, µm (∞ where a draw cannot be
+/// read).
+fn draws_um(
+    r: &Rings,
+    sigma: &[f64; RINGS],
+    seed: u64,
+    estimate: &dyn Fn(&Rings) -> Option<f64>,
+) -> Vec<f64> {
     use rand::SeedableRng;
     use rand_distr::{Distribution, StandardNormal};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -321,9 +346,7 @@ fn resampled_um(
         })
         .collect();
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((RESAMPLES - 1) as f64 * p).round() as usize];
-    let (lo, mid, hi) = (q(0.16), q(0.5), q(0.84));
-    hi.is_finite().then(|| (mid, (hi - lo) / 2.0))
+    v
 }
 
 /// The standard uncertainty of every ring's mean slope (tan α): the image's noise
@@ -689,6 +712,55 @@ mod tests {
         }
     }
 
+    /// θ plus a noise uniform in ±0.003° on the feature, from a fixed hash of the
+    /// pixel (SplitMix64's finaliser).
+    fn with_noise(theta: &Grid<f64>) -> Grid<f64> {
+        let n = theta.nx();
+        let noise = |k: usize| {
+            let mut z = (k as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            0.003 * ((z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
+        };
+        Grid::from_fn_par(n, theta.ny(), theta.pixel_um(), |x, y| {
+            let t = *theta.get(x, y);
+            if t > 0.0 { t + noise(y * n + x) } else { t }
+        })
+    }
+
+    /// A rim whose two halves have different tails (linear and a long exponential:
+    /// feet of 0.0225 and 0.0675 µm), in noise: the sectors' real difference is not
+    /// taken for their noise, and ±U of the one correction holds the foot of either
+    /// half (with no spread at all, U misses both).
+    #[test]
+    fn a_rim_of_two_tails_keeps_its_spread_in_noise() {
+        let (a0, l) = (0.0015, 45.0);
+        let long: Tail = (
+            Box::new(move |s| a0 * (s / l).exp()),
+            Box::new(move |s| a0 * l * ((s / l).exp() - 1.0)),
+            a0 * l,
+        );
+        let t = [tails().swap_remove(0), ("long", long)];
+        for px in [2.0, 4.7] {
+            let (lin, exp) = (disk(&t[0].1, px), disk(&t[1].1, px));
+            let half = |a: &Grid<f64>, b: &Grid<f64>| {
+                let c = a.nx() / 2;
+                Grid::from_fn_par(a.nx(), a.ny(), px, |x, y| {
+                    *if x < c { a.get(x, y) } else { b.get(x, y) }
+                })
+            };
+            let theta = with_noise(&half(&lin.0, &exp.0));
+            let f = feet_of(&theta, &half(&lin.1, &exp.1), &lin.2, 0.12, &|_| 0.0)[1];
+            for truth in [t[0].1.2, t[1].1.2] {
+                assert!(
+                    (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+                    "{px} µm: {f:?} vs {truth}"
+                );
+            }
+        }
+    }
+
     /// On fine pixels four rings of one pixel see too little of a Gaussian's bend for
     /// the noise (θ noise 0.0017° RMS per pixel, as a camera image's): at 2 µm the
     /// fit's curvature came out beyond the family and the foot was guessed (± 70 %).
@@ -698,28 +770,16 @@ mod tests {
         let (_, tail) = tails().swap_remove(2);
         for px in [1.0, 2.0] {
             let (theta, h, label) = disk(&tail, px);
-            let n = theta.nx();
-            // Uniform in ±0.003° from a fixed hash of the pixel (SplitMix64's finaliser).
-            let noise = |k: usize| {
-                let mut z = (k as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
-                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                z ^= z >> 31;
-                0.003 * ((z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
-            };
-            let noisy = Grid::from_fn_par(n, n, px, |x, y| {
-                let t = *theta.get(x, y);
-                if t > 0.0 { t + noise(y * n + x) } else { t }
-            });
+            let noisy = with_noise(&theta);
             let f = feet_of(&noisy, &h, &label, 0.12, &|_| 0.0)[1];
             let truth = tail.2;
             assert!(
                 (f.correction_um - truth).abs() <= 2.0 * f.u_um,
                 "{px} µm: {f:?} vs {truth}"
             );
-            // A round bump's sectors differ by their own pixels' noise only, which the
-            // draws already hold: u is the model's 10 %, not the sectors' scatter
-            // (0.135 of the foot when that was counted as a difference of feet).
+            // A round bump's sectors differ by their own pixels' noise only, which is
+            // no difference of the foot: u is near the model's 10 %, not the sectors'
+            // scatter (0.135 of the foot when that was counted as one).
             assert!(f.u_um < 0.12 * truth, "{px} µm: {f:?} vs {truth}");
         }
     }

@@ -398,9 +398,9 @@ impl ReconstructJob {
         let unrecorded = a
             .calibration_u
             .as_ref()
-            .is_some_and(|c| c.residuals.local.is_empty());
-        if unrecorded && self.uncertainty && feet.iter().any(|f| f.correction_um > 0.0) {
-            warnings.push("the calibration file records no in-fit residuals (residuals.local; written by gonio-calibrate since it reads them): the feet's U falls back to the calibration's band, safe but wider than the sweep shows; fit the sweep again (`gonio-calibrate fit --sweep SWEEP.csv -o fit.json`) to record them".into());
+            .is_some_and(|c| c.residuals.local.len() < crate::calib::fitfile::LOCAL_SAMPLES);
+        if unrecorded && self.uncertainty && feet.iter().any(|f| f.u_um > 0.0) {
+            warnings.push("the calibration file records no in-fit residuals (residuals.local, which newer gonio-calibrate writes): the feet are read with the calibration's band instead, safe but with a U wider than the sweep shows; fit the sweep again (`gonio-calibrate fit --sweep SWEEP.csv -o fit.json`) to record them".into());
         }
         (feet, noise)
     }
