@@ -11,8 +11,10 @@
 mod common;
 
 use common::{reconstruct_image, root, simulate};
+use oneshot_brdf::grid::Grid;
 use oneshot_brdf::io::image::read_f32_tiff;
 use oneshot_brdf::reconstruct::uncertainty::Coverage;
+use std::path::Path;
 
 #[test]
 fn expanded_uncertainty_covers_the_inspection_scene() {
@@ -35,51 +37,20 @@ fn expanded_uncertainty_covers_features_cut_by_the_frame() {
     let scene = root().join("calib-data/scenes/coverage/frame-cut.json");
     let mut cov = Coverage::default();
     for seed in ["11", "12"] {
-        let (sim, rec) = (
-            dir.path().join(format!("s{seed}")),
-            dir.path().join(format!("r{seed}")),
-        );
-        simulate(scene.to_str().unwrap(), &sim, &["--seed", seed]);
-        let o = reconstruct_image(
-            &sim.join("image.png"),
-            &rec,
-            &["--outputs", "height,uncertainty"],
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
-        let u = read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap();
-        cov.add(
-            &truth,
-            &read_f32_tiff(&rec.join("height.tiff")).unwrap(),
-            &u,
-        );
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(rec.join("summary.json")).unwrap())
-                .unwrap();
+        let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
         let features = summary["features"].as_array().unwrap();
         assert_eq!(features.len(), 2, "{summary}");
         for f in features {
             assert_eq!(f["touches_frame"], true, "{f}");
-            let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
-            let t = truth.get(x, y).abs() as f64;
-            let (peak, pu) = (
-                f["peak_height_um"].as_f64().unwrap(),
-                f["peak_u_um"]
-                    .as_f64()
-                    .unwrap_or_else(|| panic!("seed {seed}: no U on {f}")),
-            );
+            let (peak, t, pu) = peak_of(f, &truth);
+            let pu = pu.unwrap_or_else(|| panic!("seed {seed}: no U on {f}"));
             assert!(
                 (peak - t).abs() <= pu,
                 "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
             );
         }
     }
-    assert!(
-        cov.share() >= 0.92,
-        "{:.1} % of {} pixels",
-        100.0 * cov.share(),
-        cov.pixels
-    );
+    assert_covered(&cov);
     assert_eq!(cov.unknown, 0, "pixels with a height and no U");
 }
 
@@ -94,47 +65,18 @@ fn expanded_uncertainty_covers_small_low_gaussians() {
     let scene = root().join("calib-data/scenes/coverage/small-gauss.json");
     let mut cov = Coverage::default();
     for seed in ["1", "2", "3"] {
-        let (sim, rec) = (
-            dir.path().join(format!("s{seed}")),
-            dir.path().join(format!("r{seed}")),
-        );
-        simulate(scene.to_str().unwrap(), &sim, &["--seed", seed]);
-        let o = reconstruct_image(
-            &sim.join("image.png"),
-            &rec,
-            &["--outputs", "height,uncertainty"],
-        );
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
-        cov.add(
-            &truth,
-            &read_f32_tiff(&rec.join("height.tiff")).unwrap(),
-            &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
-        );
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(rec.join("summary.json")).unwrap())
-                .unwrap();
+        let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
         for f in summary["features"].as_array().unwrap() {
-            let Some(pu) = f["peak_u_um"].as_f64() else {
+            let (peak, t, Some(pu)) = peak_of(f, &truth) else {
                 continue;
             };
-            let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
-            let (t, peak) = (
-                truth.get(x, y).abs() as f64,
-                f["peak_height_um"].as_f64().unwrap(),
-            );
             assert!(
                 (peak - t).abs() <= pu,
                 "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
             );
         }
     }
-    assert!(
-        cov.share() >= 0.92,
-        "{:.1} % of {} pixels",
-        100.0 * cov.share(),
-        cov.pixels
-    );
+    assert_covered(&cov);
 }
 
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
@@ -144,26 +86,7 @@ fn coverage_of(scene: &str, extra: &[&str]) {
     let scene_file = root().join(format!("calib-data/scenes/{scene}.json"));
     let mut cov = Coverage::default();
     for seed in ["11", "12", "13"] {
-        let (sim, rec) = (
-            dir.path().join(format!("s{seed}")),
-            dir.path().join(format!("r{seed}")),
-        );
-        simulate(scene_file.to_str().unwrap(), &sim, &["--seed", seed]);
-        let mut args = vec!["--outputs", "height,uncertainty"];
-        args.extend_from_slice(extra);
-        let o = reconstruct_image(&sim.join("image.png"), &rec, &args);
-        assert!(
-            o.status.success(),
-            "reconstruct: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
-        let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
-        let u = read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap();
-        cov.add(&truth, &h, &u);
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(rec.join("summary.json")).unwrap())
-                .unwrap();
+        let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, extra, &mut cov);
         for f in summary["features"].as_array().unwrap() {
             let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
             let t = truth.get(x, y).abs() as f64;
@@ -198,5 +121,52 @@ fn coverage_of(scene: &str, extra: &[&str]) {
     assert!(
         u_med <= 3.0 * e_med,
         "{scene}: median U {u_med:.4} µm is more than 3 × the median error {e_med:.4} µm"
+    );
+}
+
+/// Renders `scene` with noise `seed` into `dir`, reconstructs it with the shipped
+/// calibration (and `extra` options), adds its pixels to `cov`, and returns the true
+/// heights and the summary.
+fn render_and_solve(
+    dir: &Path,
+    scene: &Path,
+    seed: &str,
+    extra: &[&str],
+    cov: &mut Coverage,
+) -> (Grid<f32>, serde_json::Value) {
+    let (sim, rec) = (dir.join(format!("s{seed}")), dir.join(format!("r{seed}")));
+    simulate(scene.to_str().unwrap(), &sim, &["--seed", seed]);
+    let mut args = vec!["--outputs", "height,uncertainty"];
+    args.extend_from_slice(extra);
+    let o = reconstruct_image(&sim.join("image.png"), &rec, &args);
+    assert!(
+        o.status.success(),
+        "reconstruct: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let truth = read_f32_tiff(&sim.join("height_um.tiff")).unwrap();
+    cov.add(
+        &truth,
+        &read_f32_tiff(&rec.join("height.tiff")).unwrap(),
+        &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
+    );
+    let summary = std::fs::read_to_string(rec.join("summary.json")).unwrap();
+    (truth, serde_json::from_str(&summary).unwrap())
+}
+
+/// A feature's peak height, the true height at its pixel, and its U (µm).
+fn peak_of(f: &serde_json::Value, truth: &Grid<f32>) -> (f64, f64, Option<f64>) {
+    let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
+    let peak = f["peak_height_um"].as_f64().unwrap();
+    (peak, truth.get(x, y).abs() as f64, f["peak_u_um"].as_f64())
+}
+
+/// At least 92 % of the pixels with a U hold the truth within ±U.
+fn assert_covered(cov: &Coverage) {
+    assert!(
+        cov.share() >= 0.92,
+        "{:.1} % of {} pixels",
+        100.0 * cov.share(),
+        cov.pixels
     );
 }
