@@ -473,3 +473,38 @@ fn a_calibration_without_local_residuals_is_named() {
     assert!(stderr_old.contains("residuals.local"), "{stderr_old}");
     assert!(!said(&b), "{}", summary(&b)["warnings"]);
 }
+
+/// An angle field whose background is not exactly flat (θ = 1e-4° off the bump,
+/// as a surface's long tail or a model's residual leaves it) was refused with "the
+/// frame border reads θ ≈ 0.000° … where a level background reads θ ≤ 0.0000°": two
+/// angles that print alike, and a hint about sRGB images. The message now prints
+/// them apart and names --flat-theta-deg, which solves it.
+#[test]
+fn an_angle_field_without_an_exact_flat_names_the_flat_threshold() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 80usize;
+    let f = dir.path().join("tails.csv");
+    write_theta_csv(&f, n, |i, j| {
+        let r2 = (i as f64 - 39.5).powi(2) + (j as f64 - 39.5).powi(2);
+        1e-4 + 0.8 * (-r2 / 50.0).exp()
+    });
+    let run = |extra: &[&str]| {
+        let out = dir.path().join(format!("out{}", extra.len()));
+        let mut args = vec![
+            "--angle-field",
+            f.to_str().unwrap(),
+            "--pixel-size",
+            "5um",
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        reconstruct(&args)
+    };
+    let refused = run(&[]);
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{e}");
+    assert!(e.contains("--flat-theta-deg"), "{e}");
+    assert!(e.contains("1.00e-4°") && e.contains("1.00e-6°"), "{e}");
+    ok(&run(&["--flat-theta-deg", "0.001"]));
+}

@@ -261,11 +261,19 @@ pub(crate) fn no_level_message(a: &AngleInput) -> String {
     } else if border.is_empty() {
         "no pixel of the frame border has a readable angle".to_string()
     } else {
+        // Enough digits that the two angles never print alike.
+        let deg = |t: f64| {
+            if t != 0.0 && t.abs() < 0.01 {
+                format!("{t:.2e}")
+            } else {
+                format!("{t:.4}")
+            }
+        };
         format!(
-            "the frame border reads θ ≈ {:.3}° (median of {} readable pixels) where a level background reads θ ≤ {:.4}°",
-            border[border.len() / 2],
+            "the frame border reads θ ≈ {}° (median of {} readable pixels) where a level background reads θ ≤ {}°",
+            deg(border[border.len() / 2]),
             border.len(),
-            a.flat_deg
+            deg(a.dead_zone_deg())
         )
     };
     let exposure = if dark + clipped > 0 {
@@ -277,8 +285,13 @@ pub(crate) fn no_level_message(a: &AngleInput) -> String {
     } else {
         String::new()
     };
+    let check = if a.calibration_u.is_some() {
+        "and that an sRGB-encoded image (most cameras' JPEG and PNG output) is read with --srgb"
+    } else {
+        "and, for an angle field whose background is not exactly flat (a surface's long tails, a model's residual), raise --flat-theta-deg above the background's θ"
+    };
     format!(
-        "{}: no level reference (h = 0) found: {seen}{exposure}; check that the part is level (a tilted plate reads one θ everywhere), that the frame shows some flat background, and that an sRGB-encoded image (most cameras' JPEG and PNG output) is read with --srgb",
+        "{}: no level reference (h = 0) found: {seen}{exposure}; check that the part is level (a tilted plate reads one θ everywhere), that the frame shows some flat background, {check}",
         a.input
     )
 }
