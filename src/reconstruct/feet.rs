@@ -64,19 +64,9 @@
 //! double on a low tail. Where over 16 % of the draws cannot be read, the range of
 //! shapes κ = 0 … 1.5 through a straight line fitted to the rings stands in.
 
-use crate::grid::{Grid, neighbours4};
-
-/// How many rings inside the rim the slope profile is read from.
-pub const RINGS: usize = 5;
-
-/// The slope's length α/α′ (pixels, mid-span) a ring of one pixel is made for: a
-/// tail longer than this is read in rings `ring_width` pixels wide, so that the four
-/// rings span the same share of it whatever the pixel size (on fine pixels, rings of
-/// one pixel see too little of the tail's bend for the noise).
-pub const RING_TAIL_PX: f64 = 9.0;
-
-/// The widest ring, pixels.
-pub const MAX_RING_WIDTH: usize = 6;
+use crate::grid::Grid;
+pub use crate::reconstruct::rim_rings::{MAX_RING_WIDTH, RING_TAIL_PX, RINGS, SECTORS};
+use crate::reconstruct::rim_rings::{Rings, pixel_rings, ring_t_px, ring_width, rings, spacing_px};
 
 /// Where the rim's slope is more than this share of the feature's largest, the dead
 /// zone has swallowed the tail's bend (a low bump whose rim lies near its steepest
@@ -102,9 +92,6 @@ pub const KAPPA_MAX: f64 = 1.8;
 /// the inverse square of the distance (n = −2), beyond a Lorentzian bump's (κ = 4/3).
 pub const KAPPA_SHAPE_MAX: f64 = 1.5;
 
-/// How many sectors around its centroid a rim's spread is read from.
-pub const SECTORS: usize = 8;
-
 /// The foot model's relative standard uncertainty (see the module doc).
 pub const MODEL_U_REL: f64 = 0.1;
 
@@ -124,26 +111,6 @@ pub struct Foot {
     /// Its standard uncertainty, µm; NaN (unknown) for a feature too small for the
     /// rings.
     pub u_um: f64,
-}
-
-/// One rim (a feature's, or a sector of it): the rings' Σ α and counts, the rim
-/// pixels' Σ |h| (µm) and its count, the feature's area, and the rim pixels'
-/// Σ 1/spacing (rings per pixel along the normal) with their count.
-#[derive(Debug, Clone, Copy, Default)]
-struct Rings {
-    alpha: [f64; RINGS],
-    h_rim_um: f64,
-    n_h: usize,
-    n: [usize; RINGS],
-    area_px: usize,
-    inv_spacing: f64,
-    n_dir: usize,
-    /// The largest α of the feature's pixels.
-    alpha_max: f64,
-    /// Pixel rings per ring (1 … [`MAX_RING_WIDTH`]).
-    width: usize,
-    /// The rings' summed variance of α from the image's noise.
-    noise_var: [f64; RINGS],
 }
 
 /// Every feature's [`Foot`] (index = label, 0 unused), from the angles (θ, degrees),
@@ -270,30 +237,32 @@ fn foot_of(
 /// `foot_um` where fewer than half the sectors can be read.
 fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64, seed: u64) -> f64 {
     let estimate = |s: &Rings| tail_um(s, px_um, false).map(|(f, _, _)| f);
-    let v: Vec<f64> = sectors.iter().filter_map(estimate).collect();
-    if v.len() * 2 < sectors.len() {
+    let readable: Vec<(u64, &Rings, f64)> = (0u64..)
+        .zip(sectors)
+        .filter_map(|(k, s)| Some((k, s, estimate(s)?)))
+        .collect();
+    if readable.len() * 2 < sectors.len() {
         return 0.5 * foot_um;
     }
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let scatter = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let n = readable.len() as f64;
+    let mean = readable.iter().map(|r| r.2).sum::<f64>() / n;
+    let scatter = readable.iter().map(|r| (r.2 - mean).powi(2)).sum::<f64>() / (n - 1.0);
     // Each sector's estimate moves with the noise of its own few pixels, which is no
     // difference of the foot: the scatter's expectation is the feet's own variance
     // plus the sectors' mean noise variance (method of moments). Each sector draws
     // with its own seed; one with any unreadable draw is left out (its interval
     // would be too wide), and at most ¾ of the scatter is taken as noise (the noise
     // map also holds some of a small bump's real bend).
-    let noise: Vec<f64> = (0u64..)
-        .zip(sectors)
-        .filter(|(_, s)| estimate(s).is_some())
-        .map(|(k, s)| {
+    let noise: Vec<f64> = readable
+        .iter()
+        .map(|&(k, s, _)| {
             let seed = seed * (SECTORS as u64 + 1) + k + 1;
             draws_um(s, &ring_sigma(s, &|_| 0.0), seed, &estimate)
         })
         .filter(|d| d.last().is_some_and(|v| v.is_finite()))
         .map(|d| {
-            let q = |p: f64| d[((RESAMPLES - 1) as f64 * p).round() as usize];
-            ((q(0.84) - q(0.16)) / 2.0).powi(2)
+            let [lo, _, hi] = percentiles(&d);
+            ((hi - lo) / 2.0).powi(2)
         })
         .collect();
     let own = if noise.is_empty() {
@@ -318,10 +287,14 @@ fn resampled_um(
     seed: u64,
     estimate: &dyn Fn(&Rings) -> Option<f64>,
 ) -> Option<(f64, f64)> {
-    let v = draws_um(r, sigma, seed, estimate);
-    let q = |p: f64| v[((RESAMPLES - 1) as f64 * p).round() as usize];
-    let (lo, mid, hi) = (q(0.16), q(0.5), q(0.84));
+    let [lo, mid, hi] = percentiles(&draws_um(r, sigma, seed, estimate));
     hi.is_finite().then(|| (mid, (hi - lo) / 2.0))
+}
+
+/// The 16th, 50th and 84th percentiles of sorted draws (the central 68 % and the
+/// median).
+fn percentiles(v: &[f64]) -> [f64; 3] {
+    [0.16, 0.5, 0.84].map(|p| v[((v.len() - 1) as f64 * p).round() as usize])
 }
 
 /// The [`RESAMPLES`] draws of [`resampled_um`], sorted, µm (∞ where a draw cannot be
@@ -391,13 +364,6 @@ fn shape_range_um(r: &Rings, px_um: f64) -> Option<(f64, f64)> {
     Some((h(0.0), h(KAPPA_SHAPE_MAX)))
 }
 
-/// The mean distance of ring `i` from the rim, pixels: ring i of width w holds the
-/// pixel rings (i − 1)·w + 1 … i·w.
-fn ring_t_px(r: &Rings, i: usize, spacing_px: f64) -> f64 {
-    let w = r.width as f64;
-    ((i as f64 - 1.0) * w + (w + 1.0) / 2.0) * spacing_px
-}
-
 /// The rim's height above the flat from the fitted tail, µm, its bending length
 /// ℓ = α′/α″ mid-span, pixels (∞ where α″ ≤ 0), and the height were the tail to fall
 /// no faster than exponentially from there (κ at least 1), µm; None where the fit
@@ -416,44 +382,6 @@ fn tail_um(r: &Rings, px_um: f64, clamp: bool) -> Option<(f64, f64, f64)> {
     let beta = m.try_inverse()? * v;
     rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1)), clamp)
         .map(|(f, ell, long)| (f * px_um, ell, long * px_um))
-}
-
-/// The rings' spacing along the normal, pixels (the rim pixels' mean); None where a
-/// ring past the rim holds under 3 pixels or no rim pixel gave a direction.
-fn spacing_px(r: &Rings) -> Option<f64> {
-    (r.n[1..].iter().all(|&n| n >= 3) && r.n_dir > 0).then(|| r.n_dir as f64 / r.inv_spacing)
-}
-
-/// The ring width for a rim read with rings of one pixel: its slope's length α/α′
-/// (a straight line through the rings' mean slopes, robust where the curvature is
-/// lost in the noise) over [`RING_TAIL_PX`], rounded, 1 … [`MAX_RING_WIDTH`] (1 where
-/// the slope does not rise inward).
-fn ring_width(r: &Rings) -> usize {
-    let Some(spacing_px) = spacing_px(r) else {
-        return 1;
-    };
-    let (mut sw, mut st, mut sa, mut stt, mut sta) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for i in 1..RINGS {
-        let (w, t, a) = (
-            r.n[i] as f64,
-            i as f64 * spacing_px,
-            r.alpha[i] / r.n[i] as f64,
-        );
-        (sw, st, sa, stt, sta) = (
-            sw + w,
-            st + w * t,
-            sa + w * a,
-            stt + w * t * t,
-            sta + w * t * a,
-        );
-    }
-    let slope = (sw * sta - st * sa) / (sw * stt - st * st);
-    let len = sa / sw / slope;
-    if len.is_finite() && len > 0.0 {
-        ((len / RING_TAIL_PX).round() as usize).clamp(1, MAX_RING_WIDTH)
-    } else {
-        1
-    }
 }
 
 /// The rim's height (pixels × slope) from the quadratic's (a, b, c/2): the family's
@@ -481,125 +409,6 @@ fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64, clamp: bool) -> Option<(f6
     Some((height(kappa), bend_px, height(kappa.max(1.0))))
 }
 
-/// 1 / max(|cos φ|, |sin φ|) for the direction φ of θ's central-difference gradient
-/// at pixel `k` (None at the frame's edge or where it is not finite or zero).
-fn inverse_spacing(t: &[f64], k: usize, nx: usize, ny: usize) -> Option<f64> {
-    let (x, y) = (k % nx, k / nx);
-    if x == 0 || y == 0 || x + 1 == nx || y + 1 == ny {
-        return None;
-    }
-    let (gx, gy) = (t[k + 1] - t[k - 1], t[k + nx] - t[k - nx]);
-    let norm = gx.hypot(gy);
-    (norm > 0.0 && norm.is_finite()).then(|| norm / gx.abs().max(gy.abs()))
-}
-
-/// Every pixel's pixel ring: 0 on the rim (a 4-neighbour on the background), r for a
-/// 4-neighbour of the same label in ring r − 1, up to 1 + (RINGS − 1)·MAX_RING_WIDTH
-/// (u8::MAX beyond, and on the background): a breadth-first search from the rims.
-fn pixel_rings(label: &[u32], nx: usize, ny: usize) -> Vec<u8> {
-    let deepest = (1 + (RINGS - 1) * MAX_RING_WIDTH) as u8;
-    let mut ring = vec![u8::MAX; nx * ny];
-    let mut queue = std::collections::VecDeque::new();
-    for k in 0..nx * ny {
-        if label[k] > 0 && neighbours4(k, nx, ny).any(|q| label[q] == 0) {
-            ring[k] = 0;
-            queue.push_back(k);
-        }
-    }
-    while let Some(k) = queue.pop_front() {
-        if ring[k] >= deepest {
-            continue;
-        }
-        for q in neighbours4(k, nx, ny) {
-            if label[q] == label[k] && ring[q] == u8::MAX {
-                ring[q] = ring[k] + 1;
-                queue.push_back(q);
-            }
-        }
-    }
-    ring
-}
-
-/// The [`Rings`] of every label: the whole rim, then its [`SECTORS`] sectors, with
-/// `width[label]` pixel rings per ring (1 where `width` is shorter).
-fn rings(
-    theta_deg: &Grid<f64>,
-    h_um: &Grid<f64>,
-    label: &[u32],
-    depth: &[u8],
-    width: &[usize],
-    noise: &[f64],
-) -> Vec<[Rings; SECTORS + 1]> {
-    let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
-    let (t, h) = (theta_deg.data(), h_um.data());
-    let n_labels = label.iter().copied().max().unwrap_or(0) as usize + 1;
-    // Every label's centroid, for its sectors.
-    let mut centre = vec![[0.0f64; 3]; n_labels];
-    for (k, &l) in label.iter().enumerate() {
-        let c = &mut centre[l as usize];
-        c[0] += (k % nx) as f64;
-        c[1] += (k / nx) as f64;
-        c[2] += 1.0;
-    }
-    let mut out: Vec<[Rings; SECTORS + 1]> = (0..n_labels)
-        .map(|l| {
-            let w = width.get(l).copied().unwrap_or(1).max(1);
-            [Rings {
-                width: w,
-                ..Rings::default()
-            }; SECTORS + 1]
-        })
-        .collect();
-    for k in 0..nx * ny {
-        let l = label[k] as usize;
-        if l == 0 {
-            continue;
-        }
-        let c = centre[l];
-        let phi = ((k / nx) as f64 - c[1] / c[2]).atan2((k % nx) as f64 - c[0] / c[2]);
-        let sector = 1 + ((phi / std::f64::consts::TAU + 0.5) * SECTORS as f64) as usize % SECTORS;
-        let d = depth[k] as usize;
-        let ring = if d == 0 || d == u8::MAX as usize {
-            d
-        } else {
-            (d - 1) / out[l][0].width + 1
-        };
-        for i in [0, sector] {
-            add_pixel(&mut out[l][i], k, ring, t, h, noise, nx);
-        }
-    }
-    out
-}
-
-/// Adds pixel `k` (in ring `ring`) to a rim's sums.
-fn add_pixel(r: &mut Rings, k: usize, ring: usize, t: &[f64], h: &[f64], noise: &[f64], nx: usize) {
-    let ny = t.len() / nx;
-    r.area_px += 1;
-    if !t[k].is_finite() {
-        return;
-    }
-    let alpha = (t[k] / 2.0).to_radians().tan();
-    r.alpha_max = r.alpha_max.max(alpha);
-    if ring >= RINGS {
-        return;
-    }
-    r.alpha[ring] += alpha;
-    r.n[ring] += 1;
-    if noise[k].is_finite() {
-        r.noise_var[ring] += ((1.0 + alpha * alpha) * (noise[k] / 2.0).to_radians()).powi(2);
-    }
-    if ring == 0 && h[k].is_finite() {
-        r.h_rim_um += h[k].abs();
-        r.n_h += 1;
-    }
-    if ring == 0
-        && let Some(inv) = inverse_spacing(t, k, nx, ny)
-    {
-        r.inv_spacing += inv;
-        r.n_dir += 1;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -614,6 +423,14 @@ mod tests {
     ) -> Vec<Foot> {
         let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta, label, dead_deg);
         feet(theta, h, label, dead_deg, &noise, u_cal_deg)
+    }
+
+    /// The true foot within ±2u of the correction.
+    fn assert_covers(f: &Foot, truth: f64, case: &str) {
+        assert!(
+            (f.correction_um - truth).abs() <= 2.0 * f.u_um,
+            "{case}: {f:?} vs {truth}"
+        );
     }
 
     /// A tail: the slope (radians) at s µm inside the edge, the height gained from
@@ -701,10 +518,7 @@ mod tests {
                 let (theta, h, label) = disk(&tail, px);
                 let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
                 let truth = tail.2;
-                assert!(
-                    (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                    "{name} at {px} µm: {f:?} vs {truth}"
-                );
+                assert_covers(&f, truth, &format!("{name} at {px} µm"));
                 if px < 5.0 {
                     assert!(f.u_um < 0.5 * truth, "{name} at {px} µm: {f:?} vs {truth}");
                 }
@@ -753,10 +567,7 @@ mod tests {
             let theta = with_noise(&half(&lin.0, &exp.0));
             let f = feet_of(&theta, &half(&lin.1, &exp.1), &lin.2, 0.12, &|_| 0.0)[1];
             for truth in [t[0].1.2, t[1].1.2] {
-                assert!(
-                    (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                    "{px} µm: {f:?} vs {truth}"
-                );
+                assert_covers(&f, truth, &format!("{px} µm"));
             }
         }
     }
@@ -773,10 +584,7 @@ mod tests {
             let noisy = with_noise(&theta);
             let f = feet_of(&noisy, &h, &label, 0.12, &|_| 0.0)[1];
             let truth = tail.2;
-            assert!(
-                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                "{px} µm: {f:?} vs {truth}"
-            );
+            assert_covers(&f, truth, &format!("{px} µm"));
             // A round bump's sectors differ by their own pixels' noise only, which is
             // no difference of the foot: u is near the model's 10 %, not the sectors'
             // scatter (0.135 of the foot when that was counted as one).
@@ -798,10 +606,7 @@ mod tests {
             let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
             let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
             let truth = tail.2;
-            assert!(
-                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                "{px} µm: {f:?} vs {truth}"
-            );
+            assert_covers(&f, truth, &format!("{px} µm"));
             assert!(f.u_um < 0.6 * truth, "{px} µm: {f:?} vs {truth}");
         }
     }
@@ -823,10 +628,7 @@ mod tests {
             let off = theta.map_par(|t| if *t > 0.0 { t + bias(*t) } else { 0.0 });
             let truth = tail.2;
             let f = feet_of(&off, &h, &label, dead_deg, &|_| 0.0015 / 2f64.sqrt())[1];
-            assert!(
-                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                "{px} µm: {f:?} vs {truth}"
-            );
+            assert_covers(&f, truth, &format!("{px} µm"));
             assert!(f.u_um < truth, "{px} µm: {f:?} vs {truth}");
         }
     }
@@ -845,10 +647,7 @@ mod tests {
             let (theta, h, label) = disk_of(&tail, px, (r_e / px).round() as usize);
             let f = feet_of(&theta, &h, &label, 0.18, &|_| 0.0)[1];
             let truth = tail.2;
-            assert!(
-                (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                "{px} µm: {f:?} vs {truth}"
-            );
+            assert_covers(&f, truth, &format!("{px} µm"));
             // Uniform from none to twice the estimate: u = f/√3, not the size's bound.
             assert!(f.u_um < 0.65 * truth, "{px} µm: {f:?} vs {truth}");
         }
@@ -870,10 +669,7 @@ mod tests {
                 let (theta, h, label) = disk_of(&tail, px, r_px);
                 let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
                 let truth = tail.2;
-                assert!(
-                    (f.correction_um - truth).abs() <= 2.0 * f.u_um,
-                    "σ {sigma} µm, rim {x}σ: {f:?} vs {truth}"
-                );
+                assert_covers(&f, truth, &format!("σ {sigma} µm, rim {x}σ"));
                 assert!(f.u_um < truth, "σ {sigma} µm, rim {x}σ: {f:?} vs {truth}");
             }
         }

@@ -11,6 +11,7 @@
 //!   on it.
 //! * [`height`] – θ → height, per feature, on the flat reference.
 //! * [`contact`] – a feature's contact angle and fitted contact line.
+//! * [`rim_rings`] – the slope rings inside a feature's rim, whole and by sector.
 //! * [`feet`] – the foot of a feature that the flat reference swallowed, corrected.
 //! * [`uncertainty`] – the expanded uncertainty of every height (GUM), propagated
 //!   through the solve.
@@ -38,6 +39,7 @@ pub mod job;
 pub mod pins;
 pub mod record;
 pub mod regions;
+pub mod rim_rings;
 pub mod uncertainty;
 pub mod validity;
 
