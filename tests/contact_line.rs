@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{reconstruct, simulate, write_theta_csv};
+use common::{reconstruct, reconstruct_field, simulate, write_theta_csv};
 use oneshot_brdf::io::image::read_f32_tiff;
 use serde_json::Value;
 use std::path::Path;
@@ -147,14 +147,7 @@ fn an_elliptic_droplet_from_a_csv_angle_field() {
     let f = dir.path().join("ellipse.csv");
     write_theta_csv(&f, n, |i, j| 2.0 * at(xy(i), xy(j)).1.atan().to_degrees());
     let out = dir.path().join("out");
-    ok(&reconstruct(&[
-        "--angle-field",
-        f.to_str().unwrap(),
-        "--pixel-size",
-        "9.4um",
-        "-o",
-        out.to_str().unwrap(),
-    ]));
+    ok(&reconstruct_field(&f, "9.4um", &out, &[]));
     let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
     let peak = rs - base;
     let mut worst: f64 = 0.0;

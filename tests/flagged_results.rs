@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{reconstruct, reconstruct_image, root, simulate, write_theta_csv};
+use common::{reconstruct, reconstruct_field, reconstruct_image, root, simulate, write_theta_csv};
 use oneshot_brdf::io::image::read_f32_tiff;
 use oneshot_brdf::solver::Cell;
 use oneshot_brdf::solver::fields::refined_reference;
@@ -294,14 +294,7 @@ fn a_bump_on_a_plateau_is_solved_from_it() {
         }
     });
     let out = dir.path().join("out");
-    ok(&reconstruct(&[
-        "--angle-field",
-        f.to_str().unwrap(),
-        "--pixel-size",
-        "5um",
-        "-o",
-        out.to_str().unwrap(),
-    ]));
+    ok(&reconstruct_field(&f, "5um", &out, &[]));
     let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
     // The reference: the same samples as one eikonal problem (ring, plateau and cone
     // all unknown, the plateau at slope 0), solved on a 4× finer grid; the pipeline
@@ -379,16 +372,7 @@ fn a_crater_is_flagged_ambiguous_until_its_floor_is_pinned() {
         2.0 * dh(r).abs().atan().to_degrees()
     });
     let run = |out: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "--angle-field",
-            f.to_str().unwrap(),
-            "--pixel-size",
-            "5um",
-            "-o",
-        ];
-        args.push(out.to_str().unwrap());
-        args.extend_from_slice(extra);
-        ok(&reconstruct(&args));
+        ok(&reconstruct_field(&f, "5um", out, extra));
         summary(out)
     };
     let out = dir.path().join("free");
@@ -490,16 +474,7 @@ fn an_angle_field_without_an_exact_flat_names_the_flat_threshold() {
     });
     let run = |extra: &[&str]| {
         let out = dir.path().join(format!("out{}", extra.len()));
-        let mut args = vec![
-            "--angle-field",
-            f.to_str().unwrap(),
-            "--pixel-size",
-            "5um",
-            "-o",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        reconstruct(&args)
+        reconstruct_field(&f, "5um", &out, extra)
     };
     let refused = run(&[]);
     let e = String::from_utf8_lossy(&refused.stderr);

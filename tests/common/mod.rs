@@ -1,6 +1,6 @@
 //! Helpers shared by the integration tests that run the real binaries: the crate root,
-//! the `reconstruct` and `simulate` runners, and `reconstruct` on an image with the
-//! shipped calibration, and angle fields written as CSV.
+//! the `reconstruct` and `simulate` runners, `reconstruct` on an image with the
+//! shipped calibration and on an angle field, and angle fields written as CSV.
 #![allow(dead_code)] // each test crate uses its own subset
 
 use std::path::{Path, PathBuf};
@@ -26,6 +26,20 @@ pub fn reconstruct_image(image: &Path, out: &Path, extra: &[&str]) -> Output {
         "--calib",
         fit.to_str().unwrap(),
         image.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    reconstruct(&args)
+}
+
+/// `reconstruct --angle-field FIELD --pixel-size PIXEL -o OUT EXTRA…`.
+pub fn reconstruct_field(field: &Path, pixel: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "--angle-field",
+        field.to_str().unwrap(),
+        "--pixel-size",
+        pixel,
         "-o",
         out.to_str().unwrap(),
     ];
