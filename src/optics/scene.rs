@@ -103,6 +103,24 @@ pub enum Feature {
         #[serde(default)]
         polarity: Polarity,
     },
+    /// A flat-topped pad (solder, a coating spot): `h = H·exp(−(ρ/w)ⁿ)`, a super-
+    /// Gaussian whose top flattens as the order n grows (n = 2 is a Gaussian of
+    /// σ = w/√2).
+    Pad {
+        /// Top height H, µm.
+        height_um: f64,
+        /// Radius w where the height falls to H/e, µm.
+        radius_um: f64,
+        /// Order n, at least 2.
+        #[serde(default = "default_pad_order")]
+        order: f64,
+        /// Centre, µm from the frame centre.
+        #[serde(default)]
+        center_um: [f64; 2],
+        /// Bump or dent.
+        #[serde(default)]
+        polarity: Polarity,
+    },
     /// A spherical cap (a droplet) of base radius `a` meeting the plane at the contact
     /// angle β: sphere radius `a/sinβ`, height `a(1 − cosβ)/sinβ`.
     Cap {
@@ -182,6 +200,10 @@ pub struct Scene {
 
 fn default_seed() -> u64 {
     1
+}
+
+fn default_pad_order() -> f64 {
+    4.0
 }
 
 /// The exact fields of a scene.
@@ -280,6 +302,26 @@ impl Scene {
                     )?;
                     need(at("sigma_um"), *sigma_um, *sigma_um > 0.0, "positive")?;
                 }
+                Feature::Pad {
+                    height_um,
+                    radius_um,
+                    order,
+                    ..
+                } => {
+                    need(
+                        at("height_um"),
+                        *height_um,
+                        *height_um >= 0.0,
+                        "non-negative",
+                    )?;
+                    need(at("radius_um"), *radius_um, *radius_um > 0.0, "positive")?;
+                    need(
+                        at("order"),
+                        *order,
+                        (2.0..=64.0).contains(order),
+                        "in [2, 64]",
+                    )?;
+                }
                 Feature::Cap {
                     contact_angle_deg,
                     base_radius_um,
@@ -336,6 +378,7 @@ impl Scene {
             }
             if let Feature::Trig { center_um, .. }
             | Feature::Gaussian { center_um, .. }
+            | Feature::Pad { center_um, .. }
             | Feature::Cap { center_um, .. }
             | Feature::Bead { center_um, .. } = f
             {
@@ -462,6 +505,24 @@ pub fn eval_feature(f: &Feature, x: f64, y: f64) -> [f64; 3] {
             let h = height_um * (-rho * rho / (2.0 * sigma_um * sigma_um)).exp();
             radial(c, *polarity, h, -h * rho / (sigma_um * sigma_um), rho)
         }
+        Feature::Pad {
+            height_um,
+            radius_um: w,
+            order: n,
+            center_um: c,
+            polarity,
+        } => {
+            let rho = (x - c[0]).hypot(y - c[1]);
+            let q = (rho / w).powf(*n);
+            let h = height_um * (-q).exp();
+            radial(
+                c,
+                *polarity,
+                h,
+                -h * n * q / rho.max(f64::MIN_POSITIVE),
+                rho,
+            )
+        }
         Feature::Cap {
             contact_angle_deg,
             base_radius_um: a,
@@ -537,6 +598,13 @@ mod tests {
                 center_um: [0.0, 0.0],
                 polarity: Polarity::Bump,
             },
+            Feature::Pad {
+                height_um: 3.0,
+                radius_um: 200.0,
+                order: 5.5,
+                center_um: [-40.0, 25.0],
+                polarity: Polarity::Dent,
+            },
             Feature::Bead {
                 height_um: 20.0,
                 sigma_um: 60.0,
@@ -555,7 +623,7 @@ mod tests {
     proptest! {
         /// Analytic gradients agree with central finite differences of the heights.
         #[test]
-        fn analytic_gradients_match_finite_differences(x in -900.0f64..900.0, y in -900.0f64..900.0, k in 0usize..5) {
+        fn analytic_gradients_match_finite_differences(x in -900.0f64..900.0, y in -900.0f64..900.0, k in 0usize..6) {
             let f = &features()[k];
             let e = 1e-4;
             let v = eval_feature(f, x, y);
