@@ -2,8 +2,8 @@
 //! the full table, with independent calibrations and exposures, is `cargo bench
 //! --bench uncertainty` in BENCHMARKS.md): renders of the inspection scene (Gaussian
 //! bump and dent, bead, droplet), of the paper's surface (Eq. 8, a linear foot) and
-//! of two coverage scenes (bumps cut by the frame, low Gaussians a few pixels
-//! across) with different noise seeds, reconstructed by the real binaries; the true height
+//! of three coverage scenes (bumps cut by the frame, low Gaussians a few pixels
+//! across, flat-topped pads) with different noise seeds, reconstructed by the real binaries; the true height
 //! must lie within ±U at every feature peak and on at least 92 % of the valid feature
 //! pixels, U must not be vacuous (median U ≤ 3 × the median error), and the foot
 //! correction must bring every peak within 0.3 % of the truth.
@@ -77,6 +77,50 @@ fn expanded_uncertainty_covers_small_low_gaussians() {
         }
     }
     assert_covered(&cov);
+}
+
+/// Flat-topped pads (`coverage/pads`: super-Gaussians of order 4 … 8): their edges
+/// fall to the flat more steeply than a Gaussian's, and a quadratic through the rim's
+/// slopes read the foot that the dead zone swallows short: 86.9 % of the pads'
+/// pixels and 71.5 % of their lowest (true height under 0.1 µm, 5 % of the lowest
+/// pad with a U; seed 1) within ±U. Read from the log of the slopes (98.7 % of the
+/// lowest now): every peak with a U within it, and at least 92 % of the pixels and
+/// of the lowest within ±U.
+#[test]
+fn expanded_uncertainty_covers_the_feet_of_pads() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = root().join("calib-data/scenes/coverage/pads.json");
+    let (mut cov, mut feet) = (Coverage::default(), Coverage::default());
+    for seed in ["1", "2"] {
+        let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
+        for f in summary["features"].as_array().unwrap() {
+            let (peak, t, Some(pu)) = peak_of(f, &truth) else {
+                continue;
+            };
+            assert!(
+                (peak - t).abs() <= pu,
+                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
+            );
+        }
+        // The heights of the lowest pixels only (Coverage skips a NaN height).
+        let rec = dir.path().join(format!("r{seed}"));
+        let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
+        let low = Grid::from_fn_par(h.nx(), h.ny(), h.pixel_um(), |x, y| {
+            if truth.get(x, y).abs() < 0.1 {
+                *h.get(x, y)
+            } else {
+                f32::NAN
+            }
+        });
+        feet.add(
+            &truth,
+            &low,
+            &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
+        );
+    }
+    assert_covered(&cov);
+    assert!(feet.pixels > 1000, "{} foot pixels", feet.pixels);
+    assert_covered(&feet);
 }
 
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)

@@ -14,16 +14,11 @@
 //! slope's length α/α′ over [`RING_TAIL_PX`] (a straight line through rings of one
 //! pixel first): the four rings then span the same share of the tail whatever the
 //! pixel size, where rings of one pixel on fine pixels see too little of its bend for
-//! the noise. Ring 0 is left out of the fit: its pixels straddle
-//! the dead zone's threshold and the flat. A quadratic α ≈ a + b·t + c·t²/2 (α the tan
-//! of the inclination, t inward) through the mean slopes of rings 1 … 4 gives, at the
-//! middle of its span, the shape κ = c·α/α′² (α′ = b + c·t, both there). Every tail of
-//! the family
-//! α = a·(1 + t/(nL))ⁿ (n = 1 a linear fall, n → ∞ an exponential one, n < −1 a power
-//! law) has the same κ = (n − 1)/n everywhere and lies α²/(b·(2 − κ)) below any point
-//! of it, exactly; a Gaussian's tail beyond 3σ from its centre lies within 3 % of that
-//! (6 % at 2.5σ). Less the height the
-//! quadratic gains from the rim to that point, it is the rim's height. Its standard
+//! the noise. The rings' mean slopes give the tail's shape κ and the rim's height
+//! above the flat ([`crate::reconstruct::tail_fit`]: a family of tails exact on
+//! linear, exponential and power-law falls, carried on as a Gaussian where the shape
+//! is one's), uniform over a range [F, G]: the middle, with (G − F)/√12 in u. Its
+//! standard
 //! uncertainty is the spread of the same estimate over [`SECTORS`] sectors of the rim
 //! (how much the foot under a pixel can differ from the feature's; less the part
 //! the noise of each sector's own pixels explains, from draws as below, at most
@@ -66,7 +61,8 @@
 
 use crate::grid::Grid;
 pub use crate::reconstruct::rim_rings::{MAX_RING_WIDTH, RING_TAIL_PX, RINGS, SECTORS};
-use crate::reconstruct::rim_rings::{Rings, pixel_rings, ring_t_px, ring_width, rings, spacing_px};
+use crate::reconstruct::rim_rings::{Rings, pixel_rings, ring_width, rings, spacing_px};
+use crate::reconstruct::tail_fit::{shape_range_um, tail_um};
 
 /// Where the rim's slope is more than this share of the feature's largest, the dead
 /// zone has swallowed the tail's bend (a low bump whose rim lies near its steepest
@@ -84,14 +80,6 @@ pub const WIDE_FOOT_SHARE: f64 = 0.3;
 /// was 0.39 … 0.87, beyond its model term; under it, within [`MODEL_U_REL`].
 pub const INNER_RING_SHARE: f64 = 0.35;
 
-/// The largest shape κ a tail is read with (κ → 2 is a power law whose height does
-/// not converge).
-pub const KAPPA_MAX: f64 = 1.8;
-
-/// The steepest tail shape the range of shapes allows: κ = 1.5, a slope falling as
-/// the inverse square of the distance (n = −2), beyond a Lorentzian bump's (κ = 4/3).
-pub const KAPPA_SHAPE_MAX: f64 = 1.5;
-
 /// The foot model's relative standard uncertainty (see the module doc).
 pub const MODEL_U_REL: f64 = 0.1;
 
@@ -99,8 +87,11 @@ pub const MODEL_U_REL: f64 = 0.1;
 /// slope bends over ℓ pixels (ℓ = α′/α″ mid-span; none where α″ ≤ 0, as on a linear
 /// tail, which the family holds exactly): four rings cannot follow a tail that bends
 /// within a few pixels. Measured on exact tails (power law n = −3, exponential,
-/// Gaussian beyond 3.3σ): the estimate falls short by at most 2.6/ℓ² (−11 % at ℓ =
-/// 4.8 px, −58 % at ℓ = 2.1 px); 4.3 leaves a margin.
+/// Gaussian beyond 3.3σ; σ, L 10 … 40 µm on 2 … 20 µm pixels): the estimate falls
+/// short by at most 1.35/ℓ² (−23 % at ℓ = 2.35 px, −8 % at 4.1 px; the exponential
+/// within 4 % at any ℓ); 4.3 keeps the margin the simulated pads need (with 2.2 a
+/// 2 µm pad's foot pixels in `coverage/pads` were covered at 87 … 93 %). Under
+/// ℓ = 2 px a power law's tail can read several times too high, within this term.
 pub const SHARP_TAIL_PX2: f64 = 4.3;
 
 /// A feature's foot, µm (≥ 0, away from the reference in the feature's direction).
@@ -197,25 +188,33 @@ fn foot_of(
     let inner = r.alpha[RINGS - 1] / r.n[RINGS - 1] as f64;
     let wide = a_rim > WIDE_FOOT_SHARE * r.alpha_max || inner > INNER_RING_SHARE * r.alpha_max;
     let range_of = |s: &Rings| {
-        let (f, ell, long) = tail_um(s, px_um, true)?;
+        let tail = tail_um(s, px_um, true)?;
         if !wide {
-            return Some((f, f));
+            return Some(tail.range_um());
         }
-        let hi = long.max(f).min(cap_um);
+        let f = tail.family_um;
+        let hi = tail.long_um.max(tail.outward_um).max(f).min(cap_um);
         // A slope that bends towards its maximum (α″ ≤ 0) is no tail, nor one the
         // size cuts short: the fit is no lower bound there.
-        Some((if ell.is_finite() && f <= hi { f } else { 0.0 }, hi))
+        Some((
+            if tail.bend_px.is_finite() && f <= hi {
+                f
+            } else {
+                0.0
+            },
+            hi,
+        ))
     };
     let estimate = |s: &Rings| range_of(s).map(|(lo, hi)| (lo + hi) / 2.0);
     let drawn = resampled_um(r, &sigma, seed, &estimate);
-    if let (Some((median, half)), Some((lo, hi)), Some((_, ell_px, _))) =
+    if let (Some((median, half)), Some((lo, hi)), Some(tail)) =
         (drawn, range_of(r), tail_um(r, px_um, true))
     {
         let (f, range) = ((lo + hi) / 2.0, (hi - lo) / 12f64.sqrt());
         // The draws' shift from the estimate shows its bias by the noise.
         let noise = half.hypot(median - f);
         // ℓ in rings: four rings follow a bend over so many of them.
-        let ell = ell_px / r.width as f64;
+        let ell = tail.bend_px / r.width as f64;
         let model = (MODEL_U_REL.max(SHARP_TAIL_PX2 / (ell * ell)) * f).max(range);
         let spread = spread_um(&rims[1..], px_um, f, seed);
         consider((f, spread.hypot(model).hypot(noise)));
@@ -236,7 +235,7 @@ fn foot_of(
 /// all): how much the foot under a pixel can differ from the feature's; half of
 /// `foot_um` where fewer than half the sectors can be read.
 fn spread_um(sectors: &[Rings], px_um: f64, foot_um: f64, seed: u64) -> f64 {
-    let estimate = |s: &Rings| tail_um(s, px_um, false).map(|(f, _, _)| f);
+    let estimate = |s: &Rings| tail_um(s, px_um, false).map(|t| t.mid_um());
     let readable: Vec<(u64, &Rings, f64)> = (0u64..)
         .zip(sectors)
         .filter_map(|(k, s)| Some((k, s, estimate(s)?)))
@@ -335,80 +334,6 @@ fn ring_sigma(r: &Rings, u_cal_deg: &dyn Fn(f64) -> f64) -> [f64; RINGS] {
     })
 }
 
-/// The rim's height (µm) for the tail shapes κ from 0 (a linear fall) to
-/// [`KAPPA_SHAPE_MAX`] through the straight line fitted to the rings' slopes: the
-/// family's α²/(α′·(2 − κ)) mid-span less the line's gain from the rim, (lowest,
-/// highest); None where the slope or its rise inward is not positive.
-fn shape_range_um(r: &Rings, px_um: f64) -> Option<(f64, f64)> {
-    let spacing_px = spacing_px(r)?;
-    let (mut sw, mut st, mut sa, mut stt, mut sta) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for i in 1..RINGS {
-        let (w, t) = (r.n[i] as f64, ring_t_px(r, i, spacing_px));
-        (sw, st, sa, stt, sta) = (
-            sw + w,
-            st + w * t,
-            sa + r.alpha[i],
-            stt + w * t * t,
-            sta + t * r.alpha[i],
-        );
-    }
-    let b = (sw * sta - st * sa) / (sw * stt - st * st);
-    let a = (sa - b * st) / sw;
-    let tc = 0.5 * (ring_t_px(r, 1, spacing_px) + ring_t_px(r, RINGS - 1, spacing_px));
-    let alpha = a + b * tc;
-    if !(alpha > 0.0 && b > 0.0) {
-        return None;
-    }
-    let gained = a * tc + b * tc * tc / 2.0;
-    let h = |k: f64| (alpha * alpha / (b * (2.0 - k)) - gained) * px_um;
-    Some((h(0.0), h(KAPPA_SHAPE_MAX)))
-}
-
-/// The rim's height above the flat from the fitted tail, µm, its bending length
-/// ℓ = α′/α″ mid-span, pixels (∞ where α″ ≤ 0), and the height were the tail to fall
-/// no faster than exponentially from there (κ at least 1), µm; None where the fit
-/// cannot read it.
-fn tail_um(r: &Rings, px_um: f64, clamp: bool) -> Option<(f64, f64, f64)> {
-    let spacing_px = spacing_px(r)?;
-    // Least squares in (a, b, c/2) at each ring's mean distance from the rim (ring i
-    // of width w holds the pixel rings (i − 1)·w + 1 … i·w), weighted by its count.
-    let t = |i: usize| ring_t_px(r, i, spacing_px);
-    let (mut m, mut v) = (nalgebra::Matrix3::zeros(), nalgebra::Vector3::zeros());
-    for i in 1..RINGS {
-        let row = nalgebra::Vector3::new(1.0, t(i), t(i) * t(i));
-        m += row * row.transpose() * r.n[i] as f64;
-        v += row * r.alpha[i];
-    }
-    let beta = m.try_inverse()? * v;
-    rim_height(&beta, 0.5 * (t(1) + t(RINGS - 1)), clamp)
-        .map(|(f, ell, long)| (f * px_um, ell, long * px_um))
-}
-
-/// The rim's height (pixels × slope) from the quadratic's (a, b, c/2): the family's
-/// α²/(b·(2 − κ)) at `tc_px`, less the quadratic's gain from the rim to `tc_px`;
-/// α′/α″ there, pixels (∞ where α″ ≤ 0); the same height with κ at least 1 (None
-/// where the slope or its rise is not positive, κ ≥ 1.8, or anything is NaN).
-fn rim_height(p: &nalgebra::Vector3<f64>, tc_px: f64, clamp: bool) -> Option<(f64, f64, f64)> {
-    let (a, b, c) = (p[0], p[1], 2.0 * p[2]);
-    let (alpha, slope) = (a + b * tc_px + c * tc_px * tc_px / 2.0, b + c * tc_px);
-    if alpha.is_nan() || slope.is_nan() || alpha <= 0.0 || slope <= 0.0 {
-        return None;
-    }
-    let kappa = c * alpha / (slope * slope);
-    if kappa.is_nan() || (!clamp && kappa >= KAPPA_MAX) {
-        return None;
-    }
-    let kappa = if clamp {
-        kappa.clamp(0.0, KAPPA_SHAPE_MAX)
-    } else {
-        kappa
-    };
-    let gained = a * tc_px + b * tc_px * tc_px / 2.0 + c * tc_px.powi(3) / 6.0;
-    let bend_px = if c > 0.0 { slope / c } else { f64::INFINITY };
-    let height = |k: f64| alpha * alpha / (slope * (2.0 - k)) - gained;
-    Some((height(kappa), bend_px, height(kappa.max(1.0))))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -435,7 +360,7 @@ mod tests {
 
     /// A tail: the slope (radians) at s µm inside the edge, the height gained from
     /// the edge to there (µm), and the true foot: the tail's height beyond the edge.
-    type Tail = (
+    type TestTail = (
         Box<dyn Fn(f64) -> f64 + Sync>,
         Box<dyn Fn(f64) -> f64 + Sync>,
         f64,
@@ -443,12 +368,12 @@ mod tests {
 
     /// A disk of radius 60 px with the tail's slope and heights (the ideal solve: 0 at
     /// the edge, as if the reference plane ran to it).
-    fn disk(tail: &Tail, px: f64) -> (Grid<f64>, Grid<f64>, Vec<u32>) {
+    fn disk(tail: &TestTail, px: f64) -> (Grid<f64>, Grid<f64>, Vec<u32>) {
         disk_of(tail, px, 60)
     }
 
     /// The same on a disk of radius `r` px.
-    fn disk_of(tail: &Tail, px: f64, r: usize) -> (Grid<f64>, Grid<f64>, Vec<u32>) {
+    fn disk_of(tail: &TestTail, px: f64, r: usize) -> (Grid<f64>, Grid<f64>, Vec<u32>) {
         let (n, c) = (2 * r + 21, (r + 10) as f64);
         let s_um = |x: usize, y: usize| (r as f64 - (x as f64 - c).hypot(y as f64 - c)) * px;
         let label: Vec<u32> = (0..n * n)
@@ -463,7 +388,7 @@ mod tests {
     }
 
     /// A Gaussian bump's tail from `r_e` off its centre, scaled to slope `a0` there.
-    fn gaussian(a0: f64, sigma: f64, r_e: f64) -> Tail {
+    fn gaussian(a0: f64, sigma: f64, r_e: f64) -> TestTail {
         let gauss_h = move |s: f64| {
             let r = r_e - s;
             a0 * sigma * sigma / r_e * (-(r * r - r_e * r_e) / (2.0 * sigma * sigma)).exp()
@@ -476,7 +401,20 @@ mod tests {
         )
     }
 
-    fn tails() -> Vec<(&'static str, Tail)> {
+    /// A pad's tail, `h = H·exp(−(ρ/w)ⁿ)` from `r_e` off its centre, H such that the
+    /// slope there is `a0`.
+    fn pad(a0: f64, w: f64, order: f64, r_e: f64) -> TestTail {
+        let q = move |s: f64| ((r_e - s) / w).powf(order);
+        let top = a0 * r_e / (order * q(0.0) * (-q(0.0)).exp());
+        let foot = top * (-q(0.0)).exp();
+        (
+            Box::new(move |s| top * order * q(s) / (r_e - s) * (-q(s)).exp()),
+            Box::new(move |s| top * (-q(s)).exp() - foot),
+            foot,
+        )
+    }
+
+    fn tails() -> Vec<(&'static str, TestTail)> {
         let (a0, g, l, sigma) = (0.0015, 5e-5, 20.0, 150.0);
         vec![
             (
@@ -501,7 +439,7 @@ mod tests {
 
     #[test]
     fn a_steep_rim_has_no_foot() {
-        let steep: Tail = (Box::new(|_| 0.04), Box::new(|s| 0.04 * s), 0.0);
+        let steep: TestTail = (Box::new(|_| 0.04), Box::new(|s| 0.04 * s), 0.0);
         let (theta, h, label) = disk(&steep, 2.0);
         assert_eq!(
             feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1],
@@ -510,7 +448,8 @@ mod tests {
     }
 
     /// On 2, 4.7 and 9.4 µm pixels: the exponential tail (20 µm long) is 2 pixels long
-    /// on the coarsest, where the estimate falls 62 % short and U says so.
+    /// on the coarsest, where a quadratic through the slopes read it 62 % short (the
+    /// log of the slopes' is exact on it: 4 % short), and U says so.
     #[test]
     fn linear_exponential_and_gaussian_tails_are_found_within_their_u() {
         for px in [2.0, 4.7, 9.4] {
@@ -521,6 +460,31 @@ mod tests {
                 assert_covers(&f, truth, &format!("{name} at {px} µm"));
                 if px < 5.0 {
                     assert!(f.u_um < 0.5 * truth, "{name} at {px} µm: {f:?} vs {truth}");
+                }
+            }
+        }
+    }
+
+    /// Pads (super-Gaussians of order 2 … 8, rims where (ρ/w)ⁿ = 5, as a 2 … 6 µm pad
+    /// under a 0.12° dead zone): a quadratic through the slopes read their feet 8 …
+    /// 29 % short, beyond the model's term, on every one of them; the log of the
+    /// slopes' quadratic, carried outward, reads them from below and above.
+    #[test]
+    fn pad_tails_are_found_within_their_u_and_near_the_truth() {
+        let a_d = (0.06f64).to_radians().tan();
+        for px in [2.0, 4.7] {
+            for (w, order) in [(150.0, 2.0), (150.0, 4.0), (250.0, 6.0), (120.0, 8.0)] {
+                let r_e = w * 5f64.powf(1.0 / order);
+                let r_px = (r_e / px).round() as usize;
+                let tail = pad(1.05 * a_d, w, order, r_px as f64 * px);
+                let (theta, h, label) = disk_of(&tail, px, r_px);
+                let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
+                let (truth, case) = (tail.2, format!("n {order}, w {w} µm at {px} µm"));
+                assert_covers(&f, truth, &case);
+                if order < 7.0 {
+                    let off = f.correction_um / truth - 1.0;
+                    assert!(off.abs() < 0.15, "{case}: {f:?} vs {truth}");
+                    assert!(f.u_um < 0.25 * truth, "{case}: {f:?} vs {truth}");
                 }
             }
         }
@@ -550,7 +514,7 @@ mod tests {
     #[test]
     fn a_rim_of_two_tails_keeps_its_spread_in_noise() {
         let (a0, l) = (0.0015, 45.0);
-        let long: Tail = (
+        let long: TestTail = (
             Box::new(move |s| a0 * (s / l).exp()),
             Box::new(move |s| a0 * l * ((s / l).exp() - 1.0)),
             a0 * l,

@@ -12,6 +12,7 @@
 //! * [`height`] – θ → height, per feature, on the flat reference.
 //! * [`contact`] – a feature's contact angle and fitted contact line.
 //! * [`rim_rings`] – the slope rings inside a feature's rim, whole and by sector.
+//! * [`tail_fit`] – a rim's tail shape from its rings, and the height beyond the rim.
 //! * [`feet`] – the foot of a feature that the flat reference swallowed, corrected.
 //! * [`uncertainty`] – the expanded uncertainty of every height (GUM), propagated
 //!   through the solve.
@@ -40,6 +41,7 @@ pub mod pins;
 pub mod record;
 pub mod regions;
 pub mod rim_rings;
+pub mod tail_fit;
 pub mod uncertainty;
 pub mod validity;
 
