@@ -2,7 +2,7 @@
 //! BENCHMARKS.md: `cargo build --release && cargo bench --bench uncertainty`. Each
 //! shipped scene (and those of `calib-data/scenes/coverage/`: fine and coarse pixels,
 //! low bumps, droplets, beads, merged bumps, features cut by the frame, low Gaussians
-//! a few pixels across) is rendered by the real `simulate` binary five times, each
+//! a few pixels across, flat-topped pads) is rendered by the real `simulate` binary five times, each
 //! with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
@@ -58,6 +58,7 @@ fn main() {
             ("coverage/coarse-caps", &[]),
             ("coverage/frame-cut", &[]),
             ("coverage/small-gauss", &[]),
+            ("coverage/pads", &[]),
         ],
         &mut missed,
     );
@@ -73,6 +74,7 @@ fn main() {
             ("coverage/caps", &[]),
             ("coverage/frame-cut", &[]),
             ("coverage/small-gauss", &[]),
+            ("coverage/pads", &[]),
         ],
         &mut missed,
     );
