@@ -2,8 +2,8 @@
 //! BENCHMARKS.md: `cargo build --release && cargo bench --bench uncertainty`. Each
 //! shipped scene (and those of `calib-data/scenes/coverage/`: fine and coarse pixels,
 //! low bumps, droplets, beads, merged bumps, features cut by the frame, low Gaussians
-//! a few pixels across, flat-topped pads) is rendered by the real `simulate` binary five times, each
-//! with its
+//! a few pixels across, flat-topped pads, a bump on a pad's flat top) is rendered by
+//! the real `simulate` binary five times, each with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
 //! `gonio-calibrate --simulate --seed 100+i`); per scene: the share of valid feature
@@ -34,6 +34,14 @@ fn run(bin: &str, args: &[&str]) {
     );
 }
 
+/// A feature's peak height above (bump) or below (dent) the level, µm: its peak
+/// from its base, which is another feature's plateau where it stands on one.
+fn peak_above_level(f: &serde_json::Value) -> f64 {
+    let base = f["base_height_um"].as_f64().unwrap_or(0.0);
+    let peak = f["peak_height_um"].as_f64().unwrap();
+    (base + if f["polarity"] == "dent" { -peak } else { peak }).abs()
+}
+
 /// The scenes of each system's table: the scene and the options `reconstruct` gets.
 type Scenes<'a> = &'a [(&'a str, &'a [&'a str])];
 
@@ -59,6 +67,7 @@ fn main() {
             ("coverage/frame-cut", &[]),
             ("coverage/small-gauss", &[]),
             ("coverage/pads", &[]),
+            ("coverage/pad-with-bump", &[]),
         ],
         &mut missed,
     );
@@ -148,10 +157,8 @@ fn table(dir: &std::path::Path, system: Option<&str>, scenes: Scenes, missed: &m
                 let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
                 let t = truth.get(x, y).abs() as f64;
                 // Undersampled or over the slope range: no U.
-                let (p, Some(pu)) = (
-                    f["peak_height_um"].as_f64().unwrap(),
-                    f["peak_u_um"].as_f64(),
-                ) else {
+                // A feature on another's plateau: its peak is from its base.
+                let (p, Some(pu)) = (peak_above_level(f), f["peak_u_um"].as_f64()) else {
                     flagged += 1;
                     continue;
                 };

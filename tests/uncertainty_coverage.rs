@@ -3,7 +3,7 @@
 //! --bench uncertainty` in BENCHMARKS.md): renders of the inspection scene (Gaussian
 //! bump and dent, bead, droplet), of the paper's surface (Eq. 8, a linear foot) and
 //! of three coverage scenes (bumps cut by the frame, low Gaussians a few pixels
-//! across, flat-topped pads) with different noise seeds, reconstructed by the real binaries; the true height
+//! across, flat-topped pads, a bump on a pad) with different noise seeds, reconstructed by the real binaries; the true height
 //! must lie within ±U at every feature peak and on at least 92 % of the valid feature
 //! pixels, U must not be vacuous (median U ≤ 3 × the median error), and the foot
 //! correction must bring every peak within 0.3 % of the truth.
@@ -123,6 +123,48 @@ fn expanded_uncertainty_covers_the_feet_of_pads() {
     assert_covered(&feet);
 }
 
+/// A low bump on a pad's flat top (`coverage/pad-with-bump`) stands on the pad's
+/// plateau: the pad's foot correction (0.021 µm) raised the pad and not the bump,
+/// which sat below the plateau by it: 18.8 % of the bump's pixels within ±U. It
+/// moves with the pad now and carries the pad's foot in its U (all of them within).
+#[test]
+fn a_bump_on_a_pad_moves_with_the_pads_foot() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = root().join("calib-data/scenes/coverage/pad-with-bump.json");
+    let (mut cov, mut top) = (Coverage::default(), Coverage::default());
+    for seed in ["1", "2"] {
+        let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
+        let features = summary["features"].as_array().unwrap();
+        let (pad, bump) = (&features[0], &features[1]);
+        assert_eq!(bump["stands_on"], pad["label"], "{summary}");
+        let foot = pad["foot_correction_um"].as_f64().unwrap();
+        assert!(foot > 0.005, "{pad}");
+        for f in features {
+            let (peak, t, pu) = peak_of(f, &truth);
+            let pu = pu.unwrap_or_else(|| panic!("seed {seed}: no U on {f}"));
+            assert!(
+                (peak - t).abs() <= pu,
+                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
+            );
+        }
+        let [x0, y0, x1, y1] = [0, 1, 2, 3].map(|i| bump["bbox_px"][i].as_u64().unwrap() as usize);
+        let rec = dir.path().join(format!("r{seed}"));
+        let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
+        let on_bump = Grid::from_fn_par(h.nx(), h.ny(), h.pixel_um(), |x, y| {
+            let inside = (x0..=x1).contains(&x) && (y0..=y1).contains(&y);
+            if inside { *h.get(x, y) } else { f32::NAN }
+        });
+        top.add(
+            &truth,
+            &on_bump,
+            &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
+        );
+    }
+    assert_covered(&cov);
+    assert!(top.pixels > 100, "{} pixels on the bump", top.pixels);
+    assert_covered(&top);
+}
+
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
 /// and checks the coverage (module doc).
 fn coverage_of(scene: &str, extra: &[&str]) {
@@ -198,10 +240,13 @@ fn render_and_solve(
     (truth, serde_json::from_str(&summary).unwrap())
 }
 
-/// A feature's peak height, the true height at its pixel, and its U (µm).
+/// A feature's peak height (above the level: a feature on another's plateau adds its
+/// base), the true height at its pixel, and its U (µm).
 fn peak_of(f: &serde_json::Value, truth: &Grid<f32>) -> (f64, f64, Option<f64>) {
     let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
+    let base = f["base_height_um"].as_f64().unwrap_or(0.0);
     let peak = f["peak_height_um"].as_f64().unwrap();
+    let peak = (base + if f["polarity"] == "dent" { -peak } else { peak }).abs();
     (peak, truth.get(x, y).abs() as f64, f["peak_u_um"].as_f64())
 }
 

@@ -508,7 +508,7 @@ impl ReconstructJob {
         let reference = crate::solver::by_name(reference)
             .ok_or_else(|| crate::solver::UnknownSolver(reference.into()))?;
         let h_ref = self.solve_heights(a, &a.theta_deg, reference.as_ref())?;
-        let foot: Vec<f64> = feet.iter().map(|f| f.u_um).collect();
+        let foot = stacked_foot_u(&r.features, feet);
         let mut u = unc::expanded_um(
             &r.height_um,
             &h_rand.height_um,
@@ -644,7 +644,9 @@ impl IsoU {
 }
 
 /// Adds each foot correction to its feature on the level background (heights away from
-/// the reference: up for a bump, down for a dent), with its peak and volume.
+/// the reference: up for a bump, down for a dent), with its peak and volume; a feature
+/// standing on another's plateau moves with it (its base is the plateau's height; its
+/// peak and volume, above its base, stay).
 fn apply_feet(
     features: &mut [FeatureSummary],
     label: &[u32],
@@ -653,13 +655,16 @@ fn apply_feet(
 ) {
     let area_um2 = h.pixel_um() * h.pixel_um();
     let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
-    let mut shift = vec![0.0; n_labels];
+    let mut own = vec![0.0; n_labels];
+    let mut parent = vec![None; n_labels];
     for f in features.iter() {
         let c = feet.get(f.label).map_or(0.0, |ft| ft.correction_um);
+        parent[f.label] = f.stands_on;
         if c > 0.0 && f.stands_on.is_none() {
-            shift[f.label] = if f.polarity == Polarity::Dent { -c } else { c };
+            own[f.label] = if f.polarity == Polarity::Dent { -c } else { c };
         }
     }
+    let shift: Vec<f64> = (0..n_labels).map(|l| own[root_of(&parent, l)]).collect();
     // One pass over the frame for every feature.
     let mut n = vec![0usize; n_labels];
     for (v, &l) in h.data_mut().iter_mut().zip(label) {
@@ -670,11 +675,46 @@ fn apply_feet(
         }
     }
     for f in features.iter_mut().filter(|f| shift[f.label] != 0.0) {
+        if f.stands_on.is_some() {
+            f.base_height_um += shift[f.label];
+            continue;
+        }
         let c = shift[f.label].abs();
         f.foot_correction_um = c;
         f.peak_height_um += c;
         f.volume_um3 += c * n[f.label] as f64 * area_um2;
     }
+}
+
+/// The feature at the bottom of the stack that `l` stands on (`parent`: the feature
+/// each label stands on), `l` itself on the level background.
+fn root_of(parent: &[Option<usize>], mut l: usize) -> usize {
+    for _ in 0..parent.len() {
+        match parent.get(l).copied().flatten() {
+            Some(p) if p != l => l = p,
+            _ => break,
+        }
+    }
+    l
+}
+
+/// The feet's standard uncertainty per label for the height map: a feature standing
+/// on another's plateau carries the foot under that one too (NaN where unknown).
+fn stacked_foot_u(
+    features: &[FeatureSummary],
+    feet: &[crate::reconstruct::feet::Foot],
+) -> Vec<f64> {
+    let mut parent = vec![None; feet.len()];
+    for f in features.iter().filter(|f| f.label < feet.len()) {
+        parent[f.label] = f.stands_on;
+    }
+    (0..feet.len())
+        .map(|l| {
+            let root = root_of(&parent, l);
+            let under = if root == l { 0.0 } else { feet[root].u_um };
+            feet[l].u_um.hypot(under)
+        })
+        .collect()
 }
 
 /// The largest finite value of a field (0 when none).
