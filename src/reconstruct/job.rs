@@ -368,9 +368,11 @@ impl ReconstructJob {
             })
         };
         let (theta, dead_deg) = (&a.theta_deg, a.dead_zone_deg());
+        let mut t = Instant::now();
         let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta, &r.label, dead_deg);
         let mut feet =
             crate::reconstruct::feet::feet(theta, &r.height_um, &r.label, dead_deg, &noise, &u_cal);
+        crate::reconstruct::lap(&mut t, "feet");
         // A feature solved from its contact line has no swallowed foot (the two stages
         // judge a rim's steepness from different pixels; the line's fit decides).
         for f in r.features.iter().filter(|f| f.contact_line.is_some()) {

@@ -198,11 +198,11 @@ fn log_tail(c: &nalgebra::Vector3<f64>, tc: f64, px_um: f64, clamp: bool) -> Opt
         return None;
     }
     let kappa = read_kappa(1.0 + g2 / (g1 * g1), clamp)?;
-    let gained = simpson(|t| q(t).exp(), 0.0, tc);
+    let gained = simpson(|t| q(t).exp(), 0.0, tc, 16);
     let height = |k: f64| (alpha / (g1 * (2.0 - k)) - gained) * px_um;
     let gauss = ((kappa - GAUSS_KAPPA[0]) / (GAUSS_KAPPA[1] - GAUSS_KAPPA[0])).clamp(0.0, 1.0);
     let family = height(kappa);
-    let outward = if g2 < 0.0 && c[1] > 0.0 {
+    let outward = if g2 < 0.0 && c[1] > 0.0 && gauss > 0.0 {
         outward_px(|t| q(t).exp(), c[1], g2) * px_um
     } else {
         family
@@ -223,18 +223,18 @@ fn log_tail(c: &nalgebra::Vector3<f64>, tc: f64, px_um: f64, clamp: bool) -> Opt
 
 /// ∫₋∞⁰ f, pixels × slope, for f the fit's exp(q) with q′(0) = `c1` > 0 and q″ =
 /// `c2` < 0: f falls at least as fast as e^{c₁t} and e^{c₂t²/2} outward, so the
-/// integral ends where both are under e⁻³⁰ of the rim's.
+/// integral ends where either is under e⁻¹² of the rim's (what it leaves out is
+/// under 10⁻⁵ of it), in 64 panels (0.19 of a decay length or less: Simpson's error
+/// is under 10⁻⁵ too).
 fn outward_px(f: impl Fn(f64) -> f64, c1: f64, c2: f64) -> f64 {
-    let end = (30.0 / c1).min((60.0 / -c2).sqrt());
-    simpson(|s| f(-s), 0.0, end)
+    let end = (12.0 / c1).min((24.0 / -c2).sqrt());
+    simpson(|s| f(-s), 0.0, end, 64)
 }
 
-/// Simpson's rule for ∫ₐᵇ f over 256 panels (a relative error under 10⁻⁵ on the
-/// outward integral's 30 decay lengths).
-fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64) -> f64 {
-    const PANELS: usize = 256;
-    let h = (b - a) / PANELS as f64;
-    let inner: f64 = (1..PANELS)
+/// Simpson's rule for ∫ₐᵇ f over `panels` (even) panels.
+fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, panels: usize) -> f64 {
+    let h = (b - a) / panels as f64;
+    let inner: f64 = (1..panels)
         .map(|k| f(a + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 })
         .sum();
     (f(a) + inner + f(b)) * h / 3.0
@@ -270,7 +270,7 @@ mod tests {
     #[test]
     fn simpson_integrates_an_exponential() {
         let exact = (2f64).exp() - 1.0;
-        assert!((simpson(f64::exp, 0.0, 2.0) / exact - 1.0).abs() < 1e-9);
+        assert!((simpson(f64::exp, 0.0, 2.0, 16) / exact - 1.0).abs() < 1e-5);
     }
 
     /// A linear fall α = a + g·t holds a²/(2g) beyond the rim, read by the slopes'
