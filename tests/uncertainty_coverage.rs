@@ -2,7 +2,7 @@
 //! the full table, with independent calibrations and exposures, is `cargo bench
 //! --bench uncertainty` in BENCHMARKS.md): renders of the inspection scene (Gaussian
 //! bump and dent, bead, droplet), of the paper's surface (Eq. 8, a linear foot) and
-//! of three coverage scenes (bumps cut by the frame, low Gaussians a few pixels
+//! of four coverage scenes (bumps cut by the frame, low Gaussians a few pixels
 //! across, flat-topped pads, a bump on a pad) with different noise seeds, reconstructed by the real binaries; the true height
 //! must lie within ±U at every feature peak and on at least 92 % of the valid feature
 //! pixels, U must not be vacuous (median U ≤ 3 × the median error), and the foot
@@ -139,6 +139,13 @@ fn a_bump_on_a_pad_moves_with_the_pads_foot() {
         assert_eq!(bump["stands_on"], pad["label"], "{summary}");
         let foot = pad["foot_correction_um"].as_f64().unwrap();
         assert!(foot > 0.005, "{pad}");
+        // The bump's base is the plateau's height, next to the pad's (raised) top.
+        let base = bump["base_height_um"].as_f64().unwrap();
+        let pad_top = pad["peak_height_um"].as_f64().unwrap();
+        assert!(
+            (pad_top - base).abs() < 0.5 * foot,
+            "base {base} µm, pad top {pad_top} µm"
+        );
         for f in features {
             let (peak, t, pu) = peak_of(f, &truth);
             let pu = pu.unwrap_or_else(|| panic!("seed {seed}: no U on {f}"));

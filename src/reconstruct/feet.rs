@@ -448,8 +448,9 @@ mod tests {
     }
 
     /// On 2, 4.7 and 9.4 µm pixels: the exponential tail (20 µm long) is 2 pixels long
-    /// on the coarsest, where a quadratic through the slopes read it 62 % short (the
-    /// log of the slopes' is exact on it: 4 % short), and U says so.
+    /// on the coarsest, where a quadratic through the slopes read it 62 % short; the
+    /// log of the slopes' (exact on the tail itself) reads its rings 4 % short, and U
+    /// says how far it may be off.
     #[test]
     fn linear_exponential_and_gaussian_tails_are_found_within_their_u() {
         for px in [2.0, 4.7, 9.4] {
@@ -465,10 +466,11 @@ mod tests {
         }
     }
 
-    /// Pads (super-Gaussians of order 2 … 8, rims where (ρ/w)ⁿ = 5, as a 2 … 6 µm pad
-    /// under a 0.12° dead zone): a quadratic through the slopes read their feet 8 …
-    /// 29 % short, beyond the model's term, on every one of them; the log of the
-    /// slopes' quadratic, carried outward, reads them from below and above.
+    /// Pads (super-Gaussians of order 2 … 8, rims where (ρ/w)ⁿ = 5 and the slope is
+    /// 1.05 × a 0.12° dead zone's): a quadratic through the slopes read the feet of
+    /// orders 2 … 6 7 … 24 % short (on 4.7 µm pixels beyond its ±2u); the log of the
+    /// slopes' quadratic, carried outward as a Gaussian, 6 … 12 %, within ±2u. Order
+    /// 8's rim is near its steepest slope: its foot is the wide range of tails.
     #[test]
     fn pad_tails_are_found_within_their_u_and_near_the_truth() {
         let a_d = (0.06f64).to_radians().tan();

@@ -666,7 +666,9 @@ fn apply_feet(
             own[f.label] = if f.polarity == Polarity::Dent { -c } else { c };
         }
     }
-    let shift: Vec<f64> = (0..n_labels).map(|l| own[root_of(&parent, l)]).collect();
+    let shift: Vec<f64> = (0..n_labels)
+        .map(|l| own.get(root_of(&parent, l)).copied().unwrap_or(0.0))
+        .collect();
     // One pass over the frame for every feature.
     let mut n = vec![0usize; n_labels];
     for (v, &l) in h.data_mut().iter_mut().zip(label) {
@@ -713,7 +715,11 @@ fn stacked_foot_u(
     (0..feet.len())
         .map(|l| {
             let root = root_of(&parent, l);
-            let under = if root == l { 0.0 } else { feet[root].u_um };
+            let under = if root == l {
+                0.0
+            } else {
+                feet.get(root).map_or(0.0, |f| f.u_um)
+            };
             feet[l].u_um.hypot(under)
         })
         .collect()

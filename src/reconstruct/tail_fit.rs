@@ -19,13 +19,14 @@
 //!   tail may as well go on as the fit does, as a Gaussian's (e^q is one): the fit's
 //!   integral outward from the rim, G (Simpson's rule), is near a Gaussian's, and a
 //!   pad's super-Gaussian edge (h = H·exp(−(ρ/w)ⁿ)) lies near it, most often a
-//!   little above (the pads of the unit tests read 4 … 12 % short; the slopes'
-//!   quadratic 12 … 24 %).
+//!   little above (the pads of the unit tests read 6 … 12 % short; the slopes'
+//!   quadratic 7 … 24 %).
 //!
-//! A Gaussian's or a pad's tail outside its steepest slope has κ over
-//! [`GAUSS_KAPPA`]'s range, a linear fall κ = 0: the log's reading (F to G) is taken
-//! above that range, the slopes' below it, blended linearly within; the foot is then
-//! uniform over [F, G] ([`Tail::range_um`]).
+//! A Gaussian's or a pad's tail whose rim slope is well under its largest has κ in
+//! or over [`GAUSS_KAPPA`]'s range, a linear fall κ = 0: the log's reading (F to G)
+//! is taken above that range, the slopes' below it, blended linearly within (the
+//! bending length by its inverse); the foot is then uniform over [F, G]
+//! ([`Tail::range_um`]).
 
 use crate::reconstruct::rim_rings::{RINGS, Rings, ring_t_px, spacing_px};
 
@@ -38,11 +39,12 @@ pub const KAPPA_MAX: f64 = 1.8;
 pub const KAPPA_SHAPE_MAX: f64 = 1.5;
 
 /// The shapes κ over which a tail may go on as a Gaussian's beyond the rim: none
-/// below the first, fully from the second, linearly between. A Gaussian's tail has
-/// κ = 1 − σ²/ρ² (⅔ at its steepest circle, √3σ), a pad's of order 2 … 8 over 0.46
-/// where its rim slope is under [`crate::reconstruct::feet::WIDE_FOOT_SHARE`] of its
-/// largest (0.74 … 0.86 where its rim height is e⁻⁵ of its top); a linear fall has
-/// κ = 0 and the paper's cosine edge κ ≤ 0.
+/// below the first, fully from the second, linearly between. A Gaussian's slope has
+/// κ = x²(x² − 3)/(x² − 1)² at x = ρ/σ (0.3 at 1.9σ, 0.6 at 2.2σ, 0.85 at 3σ): over
+/// 0.69 where its rim slope is under [`crate::reconstruct::feet::WIDE_FOOT_SHARE`]
+/// of its largest (a rim outside 2.33σ); a pad's of order 2 … 8 over 0.46 there
+/// (0.74 … 0.86 where its rim height is e⁻⁵ of its top); a linear fall has κ = 0
+/// and the paper's cosine edge κ ≤ 0.
 pub const GAUSS_KAPPA: [f64; 2] = [0.3, 0.6];
 
 /// The rim's height (µm) for the tail shapes κ from 0 (a linear fall) to
@@ -122,7 +124,7 @@ pub(crate) fn tail_um(r: &Rings, px_um: f64, clamp: bool) -> Option<Tail> {
             Some(Tail {
                 family_um: mix(p.family_um, l.family_um),
                 outward_um: mix(p.outward_um, l.outward_um),
-                bend_px: p.bend_px.min(l.bend_px),
+                bend_px: 1.0 / ((1.0 - w) / p.bend_px + w / l.bend_px),
                 long_um: mix(p.long_um, l.long_um),
             })
         }
