@@ -436,3 +436,45 @@ fn the_dnn_solver_plugs_into_reconstruct() {
     assert_eq!(nan, 0);
     assert!(e < 0.25, "{e}");
 }
+
+/// An sRGB-encoded image (its PNG says so in an sRGB chunk) read as linear light gives
+/// a wrong θ: the inspection scene's largest inclination read 0.456° for 2.607°, ten
+/// features for four, with only warnings that blamed the pixel size. The reconstruction now names the
+/// tone in its warnings (on screen and in summary.json); with `--srgb` it is read
+/// right and says nothing of it.
+#[test]
+fn an_srgb_png_read_as_linear_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut scene: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("calib-data/scenes/inspection-mix.json")).unwrap(),
+    )
+    .unwrap();
+    scene["camera"] = serde_json::json!({ "srgb": true });
+    let file = scene_file(dir.path(), "srgb.json", &scene.to_string());
+    let sim = dir.path().join("sim");
+    simulate(&file, &sim, &[]);
+    let image = sim.join("image.png");
+    let warned = |out: &Path, extra: &[&str]| {
+        let o = reconstruct_image(&image, out, extra);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stderr = String::from_utf8_lossy(&o.stderr).contains("declares sRGB encoding");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let recorded = summary["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("pass --srgb"));
+        assert_eq!(stderr, recorded, "screen and summary.json disagree");
+        recorded
+    };
+    assert!(
+        warned(&dir.path().join("linear"), &[]),
+        "no word of the sRGB chunk"
+    );
+    assert!(
+        !warned(&dir.path().join("srgb"), &["--srgb"]),
+        "a warning where --srgb reads it right"
+    );
+}

@@ -137,7 +137,8 @@ struct Args {
     /// Angle fields: θ at or below which a pixel is flat background, degrees.
     #[arg(long, default_value_t = 1e-6)]
     flat_theta_deg: f64,
-    /// The image is sRGB-encoded (decode before reading the hue).
+    /// The image is sRGB-encoded (decode before reading the hue). A PNG whose sRGB,
+    /// gAMA or iCCP chunk disagrees with how it is read is named in the warnings.
     #[arg(long)]
     srgb: bool,
     /// Files to write, comma-separated: height (height.tiff), inclination

@@ -222,7 +222,16 @@ pub fn load_frame(
                 h: eh,
             });
         }
-        _ => *size = Some((w, h)),
+        Some(_) => {}
+        None => {
+            // The first frame: a tone it declares that disagrees with the reading.
+            *size = Some((w, h));
+            let declared = crate::io::tone::read_declared_tone(path).ok().flatten();
+            let name = path.display().to_string();
+            if let Some(note) = crate::io::tone::mismatch_note(&name, declared, srgb) {
+                log::warn!("{note}");
+            }
+        }
     }
     Ok(if srgb {
         img.map_par(|p| p.map(|v| srgb_to_linear(v as f64) as f32))

@@ -259,6 +259,17 @@ pub fn write_rgb(
     img: &Grid<[f32; 3]>,
     format: ImageFormat,
 ) -> Result<(), ImageIoError> {
+    write_rgb_tone(path, img, format, false)
+}
+
+/// [`write_rgb`] of values that are sRGB-encoded where `srgb` (a PNG then says so in
+/// its `sRGB` chunk, [`crate::io::tone`]).
+pub fn write_rgb_tone(
+    path: &Path,
+    img: &Grid<[f32; 3]>,
+    format: ImageFormat,
+    srgb: bool,
+) -> Result<(), ImageIoError> {
     let (w, h) = (img.nx() as u32, img.ny() as u32);
     let file = File::create(path).map_err(|e| io_err(path, e))?;
     let out = BufWriter::new(file);
@@ -266,6 +277,9 @@ pub fn write_rgb(
         ImageFormat::Png8 | ImageFormat::Png16 => {
             let mut enc = png::Encoder::new(out, w, h);
             enc.set_color(png::ColorType::Rgb);
+            if srgb {
+                enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+            }
             let ppm = (1e6 / img.pixel_um()).round();
             if img.pixel_um().is_finite() && ppm >= 1.0 && ppm <= u32::MAX as f64 {
                 enc.set_pixel_dims(Some(png::PixelDimensions {

@@ -8,7 +8,7 @@
 //! [`SimulateConfig::render`] gives the same image and fields in memory, without files.
 
 use crate::grid::Grid;
-use crate::io::image::{ImageFormat, ImageIoError, write_f32_tiff, write_rgb};
+use crate::io::image::{ImageFormat, ImageIoError, write_f32_tiff, write_rgb_tone};
 use crate::optics::render::Renderer;
 use crate::optics::scene::{Scene, SceneError};
 use crate::optics::system::{SystemDefinition, SystemError};
@@ -149,7 +149,9 @@ impl SimulateConfig {
 
         let mut files = Vec::new();
         let img_name = format!("image.{}", self.format.extension());
-        files.push(out.commit(&img_name, |p| write_rgb(p, &image, self.format))?);
+        files.push(out.commit(&img_name, |p| {
+            write_rgb_tone(p, &image, self.format, camera.srgb)
+        })?);
         let theta_deg: Grid<f32> = fields.theta_rad.map_par(|t| t.to_degrees() as f32);
         let height: Grid<f32> = fields.height_um.map_par(|h| *h as f32);
         for (name, g) in [("theta_deg.tiff", &theta_deg), ("height_um.tiff", &height)] {

@@ -170,6 +170,9 @@ pub(crate) struct AngleInput {
     /// The calibration's standard uncertainty of θ and its dead zone, degrees (images
     /// only).
     pub calibration_u: Option<CalibrationU>,
+    /// Where the image file declares a tone encoding other than the one it is read
+    /// with, the warning that says so ([`crate::io::tone`]).
+    pub tone_note: Option<String>,
 }
 
 impl AngleInput {
@@ -272,7 +275,10 @@ impl AngleOptions<'_> {
         let img = read_rgb(path, pixel)?;
         t.decode_s = t0.elapsed().as_secs_f64();
         let name = path.display().to_string();
-        image_angles(&name, &img.pixels, &fit, srgb, (pixel, pixel_source), t)
+        let declared = crate::io::tone::read_declared_tone(path)?;
+        let mut a = image_angles(&name, &img.pixels, &fit, srgb, (pixel, pixel_source), t)?;
+        a.tone_note = crate::io::tone::mismatch_note(&name, declared, srgb);
+        Ok(a)
     }
 
     /// The pixel size of an angle field that records `recorded`.
@@ -360,6 +366,7 @@ impl AngleOptions<'_> {
             over_range: None,
             aliased_px: Vec::new(),
             calibration_u: None,
+            tone_note: None,
         }
     }
 
@@ -429,5 +436,6 @@ fn image_angles(
             dead_zone_theta_deg: fit.dead_zone.theta_max_deg,
             residuals: fit.residuals.clone(),
         }),
+        tone_note: None,
     })
 }

@@ -302,6 +302,7 @@ impl ReconstructJob {
             solver.name(),
             t2.elapsed().as_secs_f64()
         );
+        warnings.extend(a.tone_note.clone());
         if let Some(tilt) = r.background_tilt_deg {
             warnings.push(format!("the background does not look level: most of the frame border has α ≈ {tilt:.4}° (Eq. 5 assumes a level reference plane with h = 0); level the part or crop to a flat margin"));
         }
