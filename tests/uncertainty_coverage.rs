@@ -42,13 +42,8 @@ fn expanded_uncertainty_covers_features_cut_by_the_frame() {
         assert_eq!(features.len(), 2, "{summary}");
         for f in features {
             assert_eq!(f["touches_frame"], true, "{f}");
-            let (peak, t, pu) = peak_of(f, &truth);
-            let pu = pu.unwrap_or_else(|| panic!("seed {seed}: no U on {f}"));
-            assert!(
-                (peak - t).abs() <= pu,
-                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
-            );
         }
+        assert_peaks_covered(&summary, &truth, seed, true);
     }
     assert_covered(&cov);
     assert_eq!(cov.unknown, 0, "pixels with a height and no U");
@@ -66,15 +61,7 @@ fn expanded_uncertainty_covers_small_low_gaussians() {
     let mut cov = Coverage::default();
     for seed in ["1", "2", "3"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
-        for f in summary["features"].as_array().unwrap() {
-            let (peak, t, Some(pu)) = peak_of(f, &truth) else {
-                continue;
-            };
-            assert!(
-                (peak - t).abs() <= pu,
-                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
-            );
-        }
+        assert_peaks_covered(&summary, &truth, seed, false);
     }
     assert_covered(&cov);
 }
@@ -93,30 +80,9 @@ fn expanded_uncertainty_covers_the_feet_of_pads() {
     let (mut cov, mut feet) = (Coverage::default(), Coverage::default());
     for seed in ["1", "2"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
-        for f in summary["features"].as_array().unwrap() {
-            let (peak, t, Some(pu)) = peak_of(f, &truth) else {
-                continue;
-            };
-            assert!(
-                (peak - t).abs() <= pu,
-                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
-            );
-        }
-        // The heights of the lowest pixels only (Coverage skips a NaN height).
+        assert_peaks_covered(&summary, &truth, seed, false);
         let rec = dir.path().join(format!("r{seed}"));
-        let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
-        let low = Grid::from_fn_par(h.nx(), h.ny(), h.pixel_um(), |x, y| {
-            if truth.get(x, y).abs() < 0.1 {
-                *h.get(x, y)
-            } else {
-                f32::NAN
-            }
-        });
-        feet.add(
-            &truth,
-            &low,
-            &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
-        );
+        add_where(&mut feet, &rec, &truth, |x, y| truth.get(x, y).abs() < 0.1);
     }
     assert_covered(&cov);
     assert!(feet.pixels > 1000, "{} foot pixels", feet.pixels);
@@ -146,26 +112,12 @@ fn a_bump_on_a_pad_moves_with_the_pads_foot() {
             (pad_top - base).abs() < 0.5 * foot,
             "base {base} µm, pad top {pad_top} µm"
         );
-        for f in features {
-            let (peak, t, pu) = peak_of(f, &truth);
-            let pu = pu.unwrap_or_else(|| panic!("seed {seed}: no U on {f}"));
-            assert!(
-                (peak - t).abs() <= pu,
-                "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
-            );
-        }
+        assert_peaks_covered(&summary, &truth, seed, true);
         let [x0, y0, x1, y1] = [0, 1, 2, 3].map(|i| bump["bbox_px"][i].as_u64().unwrap() as usize);
         let rec = dir.path().join(format!("r{seed}"));
-        let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
-        let on_bump = Grid::from_fn_par(h.nx(), h.ny(), h.pixel_um(), |x, y| {
-            let inside = (x0..=x1).contains(&x) && (y0..=y1).contains(&y);
-            if inside { *h.get(x, y) } else { f32::NAN }
+        add_where(&mut top, &rec, &truth, |x, y| {
+            (x0..=x1).contains(&x) && (y0..=y1).contains(&y)
         });
-        top.add(
-            &truth,
-            &on_bump,
-            &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
-        );
     }
     assert_covered(&cov);
     assert!(top.pixels > 100, "{} pixels on the bump", top.pixels);
@@ -245,6 +197,41 @@ fn render_and_solve(
     );
     let summary = std::fs::read_to_string(rec.join("summary.json")).unwrap();
     (truth, serde_json::from_str(&summary).unwrap())
+}
+
+/// Every feature's peak within its ±U: one without a U fails where `need_u`, else is
+/// left out.
+fn assert_peaks_covered(summary: &serde_json::Value, truth: &Grid<f32>, seed: &str, need_u: bool) {
+    for f in summary["features"].as_array().unwrap() {
+        let (peak, t, pu) = peak_of(f, truth);
+        let Some(pu) = pu else {
+            assert!(!need_u, "seed {seed}: no U on {f}");
+            continue;
+        };
+        assert!(
+            (peak - t).abs() <= pu,
+            "seed {seed}: peak {peak} ± {pu} µm vs {t} µm"
+        );
+    }
+}
+
+/// Adds to `cov` the pixels of the reconstruction in `rec` where `keep` holds
+/// (Coverage skips a NaN height).
+fn add_where(
+    cov: &mut Coverage,
+    rec: &Path,
+    truth: &Grid<f32>,
+    keep: impl Fn(usize, usize) -> bool + Sync,
+) {
+    let h = read_f32_tiff(&rec.join("height.tiff")).unwrap();
+    let kept = Grid::from_fn_par(h.nx(), h.ny(), h.pixel_um(), |x, y| {
+        if keep(x, y) { *h.get(x, y) } else { f32::NAN }
+    });
+    cov.add(
+        truth,
+        &kept,
+        &read_f32_tiff(&rec.join("uncertainty.tiff")).unwrap(),
+    );
 }
 
 /// A feature's peak height (above the level: a feature on another's plateau adds its
