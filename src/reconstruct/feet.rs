@@ -492,6 +492,42 @@ mod tests {
         }
     }
 
+    /// Smooth polynomial bumps H·(1 − ρ²/R²)ᵐ meet the flat with a slope that falls as
+    /// (R − ρ)ᵐ⁻¹ (κ = (m − 2)/(m − 1), the family's, 0 … ⅔): their rim's shape is no
+    /// Gaussian's. Read within their u: m = 3 and 4 within 11 % (blended towards the
+    /// slopes' reading below κ = 0.6); m = 2's foot at 4.7 µm, its slope gone within
+    /// a pixel of the rim, is the wide range of tails (0.020 ± 0.013 µm for 0.002).
+    #[test]
+    fn polynomial_bump_edges_are_found_within_their_u() {
+        let a_d = (0.06f64).to_radians().tan();
+        for px in [2.0, 4.7] {
+            for m in [2.0f64, 3.0, 4.0] {
+                let (big_r, height) = (300.0, 3.0);
+                let slope = move |rho: f64| {
+                    let x = rho / big_r;
+                    height * m * 2.0 * x / big_r * (1.0 - x * x).max(0.0).powf(m - 1.0)
+                };
+                let h_of = move |rho: f64| height * (1.0 - (rho / big_r).powi(2)).max(0.0).powf(m);
+                // The rim: where the slope falls to 1.05 × the dead zone's.
+                let mut r_e = big_r;
+                while slope(r_e) < 1.05 * a_d {
+                    r_e -= 0.01;
+                }
+                let foot = h_of(r_e);
+                let tail: TestTail = (
+                    Box::new(move |s| slope(r_e - s)),
+                    Box::new(move |s| h_of(r_e - s) - foot),
+                    foot,
+                );
+                let r_px = (r_e / px).round() as usize;
+                let (theta, h, label) = disk_of(&tail, px, r_px);
+                let f = feet_of(&theta, &h, &label, 0.12, &|_| 0.0)[1];
+                let case = format!("m {m} at {px} µm");
+                assert_covers(&f, foot, &case);
+            }
+        }
+    }
+
     /// θ plus a noise uniform in ±0.003° on the feature, from a fixed hash of the
     /// pixel (SplitMix64's finaliser).
     fn with_noise(theta: &Grid<f64>) -> Grid<f64> {
