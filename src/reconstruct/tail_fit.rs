@@ -1,6 +1,6 @@
 //! The shape of a feature's tail from the mean slopes (tan α) of its rim's rings
 //! ([`crate::reconstruct::rim_rings`]), and the height the tail holds beyond the rim,
-//! for [`crate::reconstruct::feet`]. Main type [`Tail`]; heights µm, slopes
+//! for [`crate::reconstruct::feet`]. Main type `Tail`; heights µm, slopes
 //! dimensionless, distances t inward from the rim in pixels.
 //!
 //! **The family.** Every tail of the family α = a·(1 + t/(nL))ⁿ (n = 1 a linear
@@ -26,7 +26,7 @@
 //! or over [`GAUSS_KAPPA`]'s range, a linear fall κ = 0: the log's reading (F to G)
 //! is taken above that range, the slopes' below it, blended linearly within (the
 //! bending length by its inverse); the foot is then uniform over [F, G]
-//! ([`Tail::range_um`]).
+//! (`Tail::range_um`).
 
 use crate::reconstruct::rim_rings::{RINGS, Rings, ring_t_px, spacing_px};
 
