@@ -53,17 +53,45 @@ fn expanded_uncertainty_covers_features_cut_by_the_frame() {
 /// pixels, rims at 2.3 … 3σ): the foot's rings reached their flanks, the foot read
 /// up to 66 % short within a u of 10 %, and 69 … 78 % of the pixels lay within ±U.
 /// Every peak with a U and at least 92 % of the pixels are within ±U now (the two
-/// bumps too steep for their pixels have no U and are left out).
+/// bumps too steep for their pixels have no U and are left out), and so of each
+/// Gaussian's own pixels: the lowest of σ 15 µm, whose rim reads as a mixed contact
+/// line, lost its foot with it (34 % of its pixels within ±U, seeds 1 … 3).
 #[test]
 fn expanded_uncertainty_covers_small_low_gaussians() {
     let dir = tempfile::tempdir().unwrap();
     let scene = root().join("calib-data/scenes/coverage/small-gauss.json");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&scene).unwrap()).unwrap();
+    let bumps = json["features"].as_array().unwrap();
     let mut cov = Coverage::default();
+    let mut each = vec![Coverage::default(); bumps.len()];
     for seed in ["1", "2", "3"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
         assert_peaks_covered(&summary, &truth, seed, false);
+        let rec = dir.path().join(format!("r{seed}"));
+        let px_um = truth.pixel_um();
+        let centre = |v: &serde_json::Value, i: usize, n: usize| {
+            n as f64 / 2.0 + v["center_um"][i].as_f64().unwrap() / px_um
+        };
+        for (c, b) in each.iter_mut().zip(bumps) {
+            let (cx, cy) = (centre(b, 0, truth.nx()), centre(b, 1, truth.ny()));
+            let r_px = 3.0 * b["sigma_um"].as_f64().unwrap() / px_um;
+            add_where(c, &rec, &truth, |x, y| {
+                (x as f64 - cx).hypot(y as f64 - cy) <= r_px
+            });
+        }
     }
     assert_covered(&cov);
+    for (c, b) in each.iter().zip(bumps) {
+        if c.pixels > 0 {
+            assert!(
+                c.share() >= 0.92,
+                "{b}: {:.1} % of {} pixels",
+                100.0 * c.share(),
+                c.pixels
+            );
+        }
+    }
 }
 
 /// Flat-topped pads (`coverage/pads`: super-Gaussians of order 4 … 8): their edges

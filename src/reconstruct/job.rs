@@ -375,8 +375,15 @@ impl ReconstructJob {
             crate::reconstruct::feet::feet(theta, &r.height_um, &r.label, dead_deg, &noise, &u_cal);
         crate::reconstruct::lap(&mut t, "feet");
         // A feature solved from its contact line has no swallowed foot (the two stages
-        // judge a rim's steepness from different pixels; the line's fit decides).
-        for f in r.features.iter().filter(|f| f.contact_line.is_some()) {
+        // judge a rim's steepness from different pixels; the line's fit decides). A
+        // mixed rim's heights are solved from its pixels as they are: a foot the feet
+        // read there stays (a small Gaussian whose rim lies inside 2.5σ reads as one).
+        let sharp = |f: &&FeatureSummary| {
+            f.contact_line
+                .as_ref()
+                .is_some_and(|l| l.rim == crate::solver::contact::Rim::Sharp)
+        };
+        for f in r.features.iter().filter(sharp) {
             if let Some(foot) = feet.get_mut(f.label) {
                 *foot = crate::reconstruct::feet::Foot::default();
             }
