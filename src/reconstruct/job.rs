@@ -17,6 +17,7 @@ use crate::reconstruct::flags::{
 use crate::reconstruct::height::{
     FeatureSummary, HeightError, HeightParams, HeightResult, Pin, Polarity, heights,
 };
+use crate::reconstruct::stack::Stacks;
 use crate::reconstruct::uncertainty::{UncertaintyBudget, UncertaintyParams};
 use crate::solver::by_name_with_progress;
 use std::path::PathBuf;
@@ -332,7 +333,7 @@ impl ReconstructJob {
         );
         let mut features = r.features;
         let mut h = r.height_um;
-        apply_feet(&mut features, &r.label, &feet, &mut h);
+        crate::reconstruct::stack::apply_feet(&mut features, &r.label, &feet, &mut h);
         feature_flags(&mut features, &r.label, a, &mut h, warnings);
         if let Some((u_um, budget)) = &mut u {
             let cal = a.calibration_u.as_ref();
@@ -518,7 +519,8 @@ impl ReconstructJob {
         let reference = crate::solver::by_name(reference)
             .ok_or_else(|| crate::solver::UnknownSolver(reference.into()))?;
         let h_ref = self.solve_heights(a, &a.theta_deg, reference.as_ref())?;
-        let foot = stacked_foot_u(&r.features, feet);
+        let own_u: Vec<f64> = feet.iter().map(|f| f.u_um).collect();
+        let foot = Stacks::of(&r.features, feet.len()).foot_u_um(&own_u);
         let mut u = unc::expanded_um(
             &r.height_um,
             &h_rand.height_um,
@@ -651,86 +653,6 @@ impl IsoU {
             sq_u_um: (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
         }
     }
-}
-
-/// Adds each foot correction to its feature on the level background (heights away from
-/// the reference: up for a bump, down for a dent), with its peak and volume; a feature
-/// standing on another's plateau moves with it (its base is the plateau's height; its
-/// peak and volume, above its base, stay).
-fn apply_feet(
-    features: &mut [FeatureSummary],
-    label: &[u32],
-    feet: &[crate::reconstruct::feet::Foot],
-    h: &mut Grid<f64>,
-) {
-    let area_um2 = h.pixel_um() * h.pixel_um();
-    let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
-    let mut own = vec![0.0; n_labels];
-    let mut parent = vec![None; n_labels];
-    for f in features.iter() {
-        let c = feet.get(f.label).map_or(0.0, |ft| ft.correction_um);
-        parent[f.label] = f.stands_on;
-        if c > 0.0 && f.stands_on.is_none() {
-            own[f.label] = if f.polarity == Polarity::Dent { -c } else { c };
-        }
-    }
-    let shift: Vec<f64> = (0..n_labels)
-        .map(|l| own.get(root_of(&parent, l)).copied().unwrap_or(0.0))
-        .collect();
-    // One pass over the frame for every feature.
-    let mut n = vec![0usize; n_labels];
-    for (v, &l) in h.data_mut().iter_mut().zip(label) {
-        let l = l as usize;
-        if l < n_labels && shift[l] != 0.0 && v.is_finite() {
-            *v += shift[l];
-            n[l] += 1;
-        }
-    }
-    for f in features.iter_mut().filter(|f| shift[f.label] != 0.0) {
-        if f.stands_on.is_some() {
-            f.base_height_um += shift[f.label];
-            continue;
-        }
-        let c = shift[f.label].abs();
-        f.foot_correction_um = c;
-        f.peak_height_um += c;
-        f.volume_um3 += c * n[f.label] as f64 * area_um2;
-    }
-}
-
-/// The feature at the bottom of the stack that `l` stands on (`parent`: the feature
-/// each label stands on), `l` itself on the level background.
-fn root_of(parent: &[Option<usize>], mut l: usize) -> usize {
-    for _ in 0..parent.len() {
-        match parent.get(l).copied().flatten() {
-            Some(p) if p != l => l = p,
-            _ => break,
-        }
-    }
-    l
-}
-
-/// The feet's standard uncertainty per label for the height map: a feature standing
-/// on another's plateau carries the foot under that one too (NaN where unknown).
-fn stacked_foot_u(
-    features: &[FeatureSummary],
-    feet: &[crate::reconstruct::feet::Foot],
-) -> Vec<f64> {
-    let mut parent = vec![None; feet.len()];
-    for f in features.iter().filter(|f| f.label < feet.len()) {
-        parent[f.label] = f.stands_on;
-    }
-    (0..feet.len())
-        .map(|l| {
-            let root = root_of(&parent, l);
-            let under = if root == l {
-                0.0
-            } else {
-                feet.get(root).map_or(0.0, |f| f.u_um)
-            };
-            feet[l].u_um.hypot(under)
-        })
-        .collect()
 }
 
 /// The largest finite value of a field (0 when none).

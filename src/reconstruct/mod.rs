@@ -14,6 +14,7 @@
 //! * [`rim_rings`] – the slope rings inside a feature's rim, whole and by sector.
 //! * [`tail_fit`] – a rim's tail shape from its rings, and the height beyond the rim.
 //! * [`feet`] – the foot of a feature that the flat reference swallowed, corrected.
+//! * [`stack`] – features on another's plateau: they move with the foot under it.
 //! * [`uncertainty`] – the expanded uncertainty of every height (GUM), propagated
 //!   through the solve.
 //! * [`feature_u`] – the U of each feature's peak, volume and contact angle, and
@@ -41,6 +42,7 @@ pub mod pins;
 pub mod record;
 pub mod regions;
 pub mod rim_rings;
+pub mod stack;
 pub mod tail_fit;
 pub mod uncertainty;
 pub mod validity;
