@@ -1,7 +1,9 @@
 //! The tone encoding an image file declares, and whether it agrees with how it is
-//! read. A PNG may carry an `sRGB` chunk (sRGB-encoded values), a `gAMA` chunk (the
-//! encoding's gamma: 1/2.2 ≈ 0.4545 for sRGB-like, 1.0 for linear light) or an
-//! `iCCP` colour profile (PNG specification, §11.3.2). The calibration's hue → θ
+//! read. A PNG may carry a `cICP` chunk (ITU-T H.273 code points: transfer 13 is
+//! sRGB, 8 linear light), an `sRGB` chunk (sRGB-encoded values), an `iCCP` colour
+//! profile, or a `gAMA` chunk (the encoding's gamma: 1/2.2 ≈ 0.4545 for sRGB-like,
+//! 1.0 for linear light); where several are present they take precedence in that
+//! order (PNG specification, third edition, §11.3.2 colour space information). The calibration's hue → θ
 //! curve is made on linear light (a sweep's frames read with `--srgb` where they are
 //! sRGB), so an sRGB-encoded image read as linear (or the other way round) gives a
 //! wrong θ wherever the hue is off a primary: the reconstruction says so in its
@@ -17,14 +19,22 @@ use std::path::Path;
 /// What a file declares about its tone encoding.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DeclaredTone {
-    /// An `sRGB` chunk: sRGB-encoded values.
+    /// An `sRGB` chunk (or a `cICP` one with the sRGB transfer, 13): sRGB-encoded
+    /// values.
     Srgb,
-    /// A `gAMA` chunk with this gamma and no `sRGB` chunk (0.4545 sRGB-like, 1.0
+    /// A `cICP` chunk with this transfer characteristic (ITU-T H.273, table 3) other
+    /// than sRGB's: 8 is linear light, the others non-linear (BT.709, PQ, HLG …).
+    Transfer(u8),
+    /// A `gAMA` chunk with this gamma and no chunk above it (0.4545 sRGB-like, 1.0
     /// linear).
     Gamma(f64),
     /// An `iCCP` colour profile only (most often a camera's or editor's sRGB one).
     IccProfile,
 }
+
+/// ITU-T H.273 transfer characteristics: sRGB's (IEC 61966-2-1) and linear light.
+const SRGB_TRANSFER: u8 = 13;
+const LINEAR_TRANSFER: u8 = 8;
 
 /// The gAMA values read as sRGB-like (1/2.2 ± 0.05) and as linear (1 ± 0.05).
 const GAMMA_TOLERANCE: f64 = 0.05;
@@ -51,12 +61,18 @@ pub fn read_declared_tone(path: &Path) -> Result<Option<DeclaredTone>, ImageIoEr
             msg: e.to_string(),
         })?;
     let info = reader.info();
-    Ok(if info.srgb.is_some() {
+    Ok(if let Some(c) = info.coding_independent_code_points {
+        Some(match c.transfer_function {
+            SRGB_TRANSFER => DeclaredTone::Srgb,
+            t => DeclaredTone::Transfer(t),
+        })
+    } else if info.srgb.is_some() {
         Some(DeclaredTone::Srgb)
-    } else if let Some(g) = info.gama_chunk {
-        Some(DeclaredTone::Gamma(g.into_value() as f64))
+    } else if info.icc_profile.is_some() {
+        Some(DeclaredTone::IccProfile)
     } else {
-        info.icc_profile.as_ref().map(|_| DeclaredTone::IccProfile)
+        info.gama_chunk
+            .map(|g| DeclaredTone::Gamma(g.into_value() as f64))
     })
 }
 
@@ -78,16 +94,26 @@ pub fn mismatch_note(
         (DeclaredTone::IccProfile, false) => {
             "carries a colour profile (its iCCP chunk), most often an sRGB one,"
         }
+        (DeclaredTone::Transfer(t), false) if t != LINEAR_TRANSFER => {
+            "declares a non-linear transfer (its cICP chunk)"
+        }
         (DeclaredTone::Gamma(g), true) if linear(g) => {
-            return Some(format!(
-                "{input} declares linear light (gAMA 1.0) but is read as sRGB (--srgb): unless its values really are sRGB-encoded, θ is wrong wherever the hue is off a primary; leave out --srgb to read it as linear"
-            ));
+            return Some(linear_read_as_srgb(input, "gAMA 1.0"));
+        }
+        (DeclaredTone::Transfer(LINEAR_TRANSFER), true) => {
+            return Some(linear_read_as_srgb(input, "cICP transfer 8"));
         }
         _ => return None,
     };
     Some(format!(
         "{input} {what} but is read as linear light: unless the camera really wrote linear values (or the calibration's sweep was read the same way), θ is wrong wherever the hue is off a primary; pass --srgb to read it as sRGB"
     ))
+}
+
+fn linear_read_as_srgb(input: &str, chunk: &str) -> String {
+    format!(
+        "{input} declares linear light ({chunk}) but is read as sRGB (--srgb): unless its values really are sRGB-encoded, θ is wrong wherever the hue is off a primary; leave out --srgb to read it as linear"
+    )
 }
 
 #[cfg(test)]
@@ -130,5 +156,35 @@ mod tests {
         assert_eq!(mismatch_note("a.png", g(1.0), false), None);
         assert!(mismatch_note("a.png", Some(DeclaredTone::IccProfile), false).is_some());
         assert_eq!(mismatch_note("a.png", None, false), None);
+        let t = |v| Some(DeclaredTone::Transfer(v));
+        assert!(mismatch_note("a.png", t(1), false).is_some(), "BT.709");
+        assert_eq!(mismatch_note("a.png", t(8), false), None);
+        assert!(
+            mismatch_note("a.png", t(8), true)
+                .unwrap()
+                .contains("cICP transfer 8")
+        );
+    }
+
+    #[test]
+    fn a_colour_profile_outranks_the_gamma_beside_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.png");
+        let mut info = png::Info::with_size(2, 2);
+        info.color_type = png::ColorType::Rgb;
+        info.bit_depth = png::BitDepth::Eight;
+        info.source_gamma = Some(png::ScaledFloat::new(1.0 / 1.8));
+        info.icc_profile = Some(std::borrow::Cow::Borrowed(&[0u8; 64][..]));
+        let file = std::io::BufWriter::new(File::create(&path).unwrap());
+        let mut w = png::Encoder::with_info(file, info)
+            .unwrap()
+            .write_header()
+            .unwrap();
+        w.write_image_data(&[128u8; 12]).unwrap();
+        w.finish().unwrap();
+        assert_eq!(
+            read_declared_tone(&path).unwrap(),
+            Some(DeclaredTone::IccProfile)
+        );
     }
 }

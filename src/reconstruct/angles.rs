@@ -275,7 +275,9 @@ impl AngleOptions<'_> {
         let img = read_rgb(path, pixel)?;
         t.decode_s = t0.elapsed().as_secs_f64();
         let name = path.display().to_string();
-        let declared = crate::io::tone::read_declared_tone(path)?;
+        // Advisory: a file whose chunks the tone check cannot read was decoded
+        // already; it only goes unchecked.
+        let declared = crate::io::tone::read_declared_tone(path).ok().flatten();
         let mut a = image_angles(&name, &img.pixels, &fit, srgb, (pixel, pixel_source), t)?;
         a.tone_note = crate::io::tone::mismatch_note(&name, declared, srgb);
         Ok(a)
