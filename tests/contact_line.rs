@@ -371,25 +371,23 @@ fn droplets_in_camera_images() {
     }
 }
 
-/// A camera image whose rim pixels mix the two sides' colours (each pixel the mean of
-/// 4×4 rays' colours, noiseless): the mixed hues read anything between the flat and the
-/// rim slope (up to 2.56° here, for 2.5°). The angle fit leaves those pixels out, and
-/// the heights are no worse than from the rim pixels as read.
-#[test]
-fn an_anti_aliased_image_of_a_droplet() {
+/// A camera image of a `deg`° cap of 1 mm radius whose rim pixels mix the two sides'
+/// colours (each pixel the mean of 4×4 rays' colours, noiseless), on n×n pixels of
+/// `px` µm, written to `png`: its centre (pixels) and the true height at (x, y) µm
+/// from it.
+fn anti_aliased_cap(png: &Path, n: usize, px: f64, deg: f64) -> (f64, impl Fn(f64, f64) -> f64) {
     use oneshot_brdf::grid::Grid;
     use oneshot_brdf::io::image::{ImageFormat, write_rgb};
     use oneshot_brdf::optics::camera::CameraConfig;
     use oneshot_brdf::optics::render::Renderer;
     use oneshot_brdf::optics::system::SystemDefinition;
-    let (n, px) = (256usize, 9.375);
     let cam = CameraConfig {
         noise: false,
         vignetting: 0.0,
         ..Default::default()
     };
     let renderer = Renderer::new(&SystemDefinition::default(), cam.clone());
-    let (r, beta) = (1000.0f64, 2.5f64.to_radians());
+    let (r, beta) = (1000.0f64, deg.to_radians());
     let rs = r / beta.sin();
     let base = (rs * rs - r * r).sqrt();
     let slope = |x: f64, y: f64| {
@@ -413,9 +411,29 @@ fn an_anti_aliased_image_of_a_droplet() {
         }
         acc.map(|v| (v * cam.exposure).clamp(0.0, 1.0) as f32)
     });
+    write_rgb(png, &img, ImageFormat::Png16).unwrap();
+    let height = move |x: f64, y: f64| {
+        let rho = x.hypot(y);
+        if rho < r {
+            (rs * rs - rho * rho).sqrt() - base
+        } else {
+            0.0
+        }
+    };
+    (c, height)
+}
+
+/// A camera image whose rim pixels mix the two sides' colours ([`anti_aliased_cap`],
+/// 2.5°): the mixed hues read anything between the flat and the
+/// rim slope (up to 2.56° here, for 2.5°). The angle fit leaves those pixels out, and
+/// the heights are no worse than from the rim pixels as read.
+#[test]
+fn an_anti_aliased_image_of_a_droplet() {
+    let (n, px) = (256usize, 9.375);
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("aa.png");
-    write_rgb(&png, &img, ImageFormat::Png16).unwrap();
+    let (c, truth) = anti_aliased_cap(&png, n, px, 2.5);
+    let peak = truth(0.0, 0.0);
     let mut errs = Vec::new();
     for (name, extra) in [("old", Some("--no-contact-line")), ("new", None)] {
         let out = dir.path().join(name);
@@ -426,21 +444,16 @@ fn an_anti_aliased_image_of_a_droplet() {
         let mut worst: f64 = 0.0;
         for j in 0..n {
             for i in 0..n {
-                let rho = ((i as f64 - c) * px).hypot((j as f64 - c) * px);
-                let t = if rho < r {
-                    (rs * rs - rho * rho).sqrt() - base
-                } else {
-                    0.0
-                };
+                let t = truth((i as f64 - c) * px, (j as f64 - c) * px);
                 worst = worst.max((*h.get(i, j) as f64 - t).abs());
             }
         }
-        errs.push(worst / (rs - base));
+        errs.push(worst / peak);
         let f = &summary(&out)["features"][0];
         let angle = f["contact_angle_deg"].as_f64().unwrap();
         eprintln!(
             "anti-aliased, {name}: max error {:.3} %, contact angle {angle:.4}° ({}, rim {})",
-            worst / (rs - base) * 100.0,
+            worst / peak * 100.0,
             f["contact_angle_method"],
             f["contact_line"]["rim"]
         );
@@ -450,4 +463,32 @@ fn an_anti_aliased_image_of_a_droplet() {
         }
     }
     assert!(errs[1] <= errs[0], "{errs:?}");
+}
+
+/// A 1° droplet whose rim pixels mix the two sides ([`anti_aliased_cap`]): most rim
+/// cells still see a jump, so its heights start at the line, but they read the slope
+/// low; the angle fitted through them read 0.73° ± 0.0004° for 1°. Its angle comes
+/// from the cells further in now (within 0.05°), and its peak lies within its U.
+#[test]
+fn an_anti_aliased_low_droplet_reads_its_contact_angle() {
+    let (n, px) = (256usize, 9.375);
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("low.png");
+    let (_, truth) = anti_aliased_cap(&png, n, px, 1.0);
+    let out = dir.path().join("out");
+    ok(&common::reconstruct_image(
+        &png,
+        &out,
+        &["--pixel-size", "9.375um"],
+    ));
+    let f = &summary(&out)["features"][0];
+    let angle = f["contact_angle_deg"].as_f64().unwrap();
+    assert_eq!(f["contact_angle_method"], "contact-line-fit", "{f}");
+    assert!((angle - 1.0).abs() <= 0.05, "{angle}°");
+    let (peak, u) = (
+        f["peak_height_um"].as_f64().unwrap(),
+        f["peak_u_um"].as_f64().unwrap(),
+    );
+    let t = truth(0.0, 0.0);
+    assert!((peak - t).abs() <= u, "peak {peak} ± {u} µm vs {t}");
 }

@@ -14,10 +14,12 @@
 //!    component is left to the plain march);
 //! 3. the contact-line test: the slope extrapolated to the curve stays well above zero
 //!    on most of the rim ([`JUMP_SHARE`], [`JUMP_CELLS`]): a [`Rim::Sharp`] line. A rim
-//!    whose cells read less than the slope the interior extrapolates to the line (a θ
-//!    field from central differences of sampled heights, an area-averaged or blurred
-//!    one) is [`Rim::Mixed`]: only its contact angle is taken, from the cells further
-//!    in ([`MIXED_FROM_CELLS`]). A slope that falls to zero at the edge is left to the
+//!    whose cells read under [`MIXED_RIM_SHARE`] of the slope the interior extrapolates
+//!    to the line (a θ field from central differences of sampled heights, an
+//!    area-averaged or blurred one, a camera that integrates over each pixel) has its
+//!    contact angle from the cells further in ([`MIXED_FROM_CELLS`]); where it fails
+//!    the jump test it is [`Rim::Mixed`], and only its contact angle is taken. A
+//!    slope that falls to zero at the edge is left to the
 //!    solvers (and the defect correction's sub-cell edge,
 //!    [`super::correct::rim_values`]);
 //! 4. the band (sharp rims): every unknown cell within [`BAND`] 4-steps of the
@@ -29,8 +31,8 @@
 //!    beyond the line, not on the surface's extension);
 //! 5. the contact angle ([`angle::fit_contact_angle`]): α fitted against (φ, d) over
 //!    the cells within [`angle::ANGLE_BAND_CELLS`] of the curve (from
-//!    [`MIXED_FROM_CELLS`] on a mixed rim) and extrapolated to d = 0, averaged along the
-//!    line.
+//!    [`MIXED_FROM_CELLS`] where the rim cells read low, step 3) and extrapolated to
+//!    d = 0, averaged along the line.
 //!
 //! [`solve_from_lines`] solves the rest from the bands as given heights
 //! ([`Auto::solve_with_heights`]: the defect correction where the rest is smooth).
@@ -87,12 +89,14 @@ pub const MIXED_RIM_SHARE: f64 = 0.8;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Rim {
-    /// Each rim cell holds the surface's own slope up to the line (an exact, point
-    /// sampled θ): the band's heights are given and the rest is solved from them.
+    /// Most rim cells see the slope jump at the line (an exact, point sampled θ, or a
+    /// pixel-integrated one that still reads most of it): the band's heights are given
+    /// and the rest is solved from them.
     Sharp,
-    /// The rim cells' slopes fall short of the line's (a mixed or blurred rim): the
-    /// contact angle is extrapolated from [`MIXED_FROM_CELLS`] inside, and the heights
-    /// are left to the solver on the cells as they are.
+    /// The rim cells' slopes fall short of the line's too far for the jump test (a
+    /// mixed or blurred rim): the contact angle is extrapolated from
+    /// [`MIXED_FROM_CELLS`] inside, and the heights are left to the solver on the
+    /// cells as they are.
     Mixed,
 }
 
@@ -344,21 +348,28 @@ pub fn locate(p: &Problem, comp: &[usize]) -> Option<ContactLine> {
     if f_max <= 0.0 {
         return None;
     }
+    // Where the rim cells read well under the slope the interior extrapolates to the
+    // line, the angle comes from the cells further in, even where most of the rim
+    // cells still see a jump (a camera that integrates over each pixel: a 1°
+    // droplet's rim cells read it as 0.73°); the heights still start at the line.
+    let inner = angle::fit_contact_angle(p, comp, &curve, MIXED_FROM_CELLS).filter(|a| {
+        let at_line = a.mean_deg.to_radians().tan();
+        at_line >= JUMP_SHARE * f_max && rim_mean <= MIXED_RIM_SHARE * at_line
+    });
     let (rim, angle, fixed) = if jumps(p, &inside, &rim_cells, &curve, f_max) {
-        let angle = angle::fit_contact_angle(p, comp, &curve, 0.0)?;
+        let angle = match inner {
+            Some(a) => a,
+            None => angle::fit_contact_angle(p, comp, &curve, 0.0)?,
+        };
         let fixed = band(p, &rim_cells, &inside)
             .into_iter()
             .map(|k| (k, s * band_height(p, &inside, &curve, k)))
             .collect();
         (Rim::Sharp, angle, fixed)
-    } else {
-        let angle = angle::fit_contact_angle(p, comp, &curve, MIXED_FROM_CELLS)?;
-        let at_line = angle.mean_deg.to_radians().tan();
-        let rim_mean = rim_cells.iter().map(|&k| p.slope[k]).sum::<f64>() / rim_cells.len() as f64;
-        if !(at_line >= JUMP_SHARE * f_max && rim_mean <= MIXED_RIM_SHARE * at_line) {
-            return None;
-        }
+    } else if let Some(angle) = inner {
         (Rim::Mixed, angle, Vec::new())
+    } else {
+        return None;
     };
     Some(ContactLine {
         curve,
