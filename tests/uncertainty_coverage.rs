@@ -65,6 +65,8 @@ fn expanded_uncertainty_covers_small_low_gaussians() {
     let bumps = json["features"].as_array().unwrap();
     let mut cov = Coverage::default();
     let mut each = vec![Coverage::default(); bumps.len()];
+    // The Gaussians the summary flags as aliased (no U, left out).
+    let mut aliased = vec![false; bumps.len()];
     for seed in ["1", "2", "3"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene, seed, &[], &mut cov);
         assert_peaks_covered(&summary, &truth, seed, false);
@@ -73,16 +75,24 @@ fn expanded_uncertainty_covers_small_low_gaussians() {
         let centre = |v: &serde_json::Value, i: usize, n: usize| {
             n as f64 / 2.0 + v["center_um"][i].as_f64().unwrap() / px_um
         };
-        for (c, b) in each.iter_mut().zip(bumps) {
+        for ((c, b), a) in each.iter_mut().zip(bumps).zip(&mut aliased) {
             let (cx, cy) = (centre(b, 0, truth.nx()), centre(b, 1, truth.ny()));
             let r_px = 3.0 * b["sigma_um"].as_f64().unwrap() / px_um;
-            add_where(c, &rec, &truth, |x, y| {
-                (x as f64 - cx).hypot(y as f64 - cy) <= r_px
+            let near = |x: f64, y: f64| (x - cx).hypot(y - cy) <= r_px;
+            add_where(c, &rec, &truth, |x, y| near(x as f64, y as f64));
+            *a |= summary["features"].as_array().unwrap().iter().any(|f| {
+                let p = |i: usize| f["peak_px"][i].as_f64().unwrap();
+                f["aliased_px"].as_u64().unwrap() > 0 && near(p(0), p(1))
             });
         }
     }
     assert_covered(&cov);
-    for (c, b) in each.iter().zip(bumps) {
+    for ((c, b), &aliased) in each.iter().zip(bumps).zip(&aliased) {
+        assert!(
+            aliased || c.pixels > 100,
+            "{b}: {} pixels with a U",
+            c.pixels
+        );
         if c.pixels > 0 {
             assert!(
                 c.share() >= 0.92,

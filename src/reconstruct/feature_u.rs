@@ -31,7 +31,9 @@ pub(crate) fn feature_uncertainty(
     let (px_um, area_um2) = (u_um.pixel_um(), u_um.pixel_um() * u_um.pixel_um());
     let n_labels = features.iter().map(|f| f.label + 1).max().unwrap_or(0);
     // A feature solved from a fitted contact line shifts with the line: its position's
-    // standard error times the slope there.
+    // standard error times the slope there. A mixed rim's heights start at its pixels
+    // instead, whose own place relative to the line is no better known: the same term
+    // stands in for it.
     let mut u_line = vec![0.0; n_labels];
     for f in features.iter() {
         if let Some(line) = &f.contact_line {

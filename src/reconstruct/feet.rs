@@ -1,6 +1,8 @@
 //! The foot of a feature that the flat reference swallowed: slopes under the dead zone
 //! θ_d read as flat, so a feature whose slope falls smoothly to the flat (no contact
-//! line) starts its solve some height above the true base. [`feet`] estimates that
+//! line; the job drops the foot of a feature solved from one, and of a droplet's
+//! mixed rim, [`crate::reconstruct::job::FOOT_RISE`]) starts its solve some height
+//! above the true base. [`feet`] estimates that
 //! height per feature from the slope profile just inside the rim, with its standard
 //! uncertainty (GUM: a known systematic effect is corrected, and the correction's
 //! uncertainty stays in the budget).

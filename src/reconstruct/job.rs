@@ -27,6 +27,12 @@ pub use crate::reconstruct::flags::AMBIGUOUS_WARN_SHARE;
 
 pub use crate::reconstruct::angles::{AngleKind, AngleUnit, Source};
 
+/// A mixed contact line keeps the foot the feet read where its feature's largest α is
+/// over this many times the line's largest contact angle: a droplet's or weld toe's
+/// steepest slope is at its line, a smooth foot's further in (a small Gaussian read as
+/// a mixed line: 1.6 ×).
+pub const FOOT_RISE: f64 = 1.25;
+
 /// A validated reconstruction request.
 #[derive(Debug, Clone)]
 pub struct ReconstructJob {
@@ -352,7 +358,8 @@ impl ReconstructJob {
     }
 
     /// Every feature's foot ([`crate::reconstruct::feet`]), none for one solved from
-    /// its contact line, and a warning naming those too small to read; with the
+    /// its contact line or a droplet's mixed rim ([`FOOT_RISE`]), and a warning naming
+    /// those too small to read; with the
     /// image's θ noise the feet read, which the uncertainty stage reads too.
     fn feet_stage(
         &self,
@@ -376,15 +383,18 @@ impl ReconstructJob {
             crate::reconstruct::feet::feet(theta, &r.height_um, &r.label, dead_deg, &noise, &u_cal);
         crate::reconstruct::lap(&mut t, "feet");
         // A feature solved from its contact line has no swallowed foot (the two stages
-        // judge a rim's steepness from different pixels; the line's fit decides). A
-        // mixed rim's heights are solved from its pixels as they are: a foot the feet
-        // read there stays (a small Gaussian whose rim lies inside 2.5σ reads as one).
-        let sharp = |f: &&FeatureSummary| {
-            f.contact_line
-                .as_ref()
-                .is_some_and(|l| l.rim == crate::solver::contact::Rim::Sharp)
+        // judge a rim's steepness from different pixels; the line's fit decides), nor
+        // has a droplet's mixed rim (its steepest slope is at the line). A mixed rim
+        // whose slope still rises well inside the line is a smooth foot's, read as a
+        // line (a small Gaussian whose rim lies inside 2.5σ): its heights are solved
+        // from its pixels as they are, and the foot the feet read stays.
+        let line_has_no_foot = |f: &&FeatureSummary| {
+            f.contact_line.as_ref().is_some_and(|l| {
+                l.rim == crate::solver::contact::Rim::Sharp
+                    || f.max_inclination_deg <= FOOT_RISE * l.contact_angle_range_deg[1]
+            })
         };
-        for f in r.features.iter().filter(sharp) {
+        for f in r.features.iter().filter(line_has_no_foot) {
             if let Some(foot) = feet.get_mut(f.label) {
                 *foot = crate::reconstruct::feet::Foot::default();
             }

@@ -112,6 +112,70 @@ pub fn apply_feet(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::reconstruct::height::{HeightParams, heights};
+
+    #[test]
+    fn a_foot_raises_a_bump_and_what_stands_on_it_and_lowers_a_dent() {
+        // A mesa (ring of θ = 1° around a flat top) with a cone on its top, and a dent
+        // (a cone read down) beside it.
+        let g = Grid::from_fn_par(120, 80, 5.0, |i, j| {
+            let r = (i as f64 - 39.5).hypot(j as f64 - 39.5);
+            let d = (i as f64 - 95.5).hypot(j as f64 - 39.5);
+            let on = (20.0..30.0).contains(&r) || r < 8.0 || d < 10.0;
+            if on { 1.0 } else { 0.0 }
+        });
+        let solver = crate::solver::by_name("fmm2").unwrap();
+        // By the feature's pixels (frame indices): the one right of x = 80 is a dent.
+        let polarity = |_: usize, pix: &[usize]| {
+            if pix.iter().all(|&k| k % 120 > 80) {
+                Polarity::Dent
+            } else {
+                Polarity::Bump
+            }
+        };
+        let r = heights(
+            &g,
+            &HeightParams {
+                flat_theta_deg: 0.0,
+                dead_zone_theta_deg: 0.0,
+                solver: solver.as_ref(),
+                polarity: &polarity,
+                margin_px: 2,
+                pins: &[],
+                contact_line: false,
+            },
+        )
+        .unwrap();
+        let mut features = r.features.clone();
+        assert_eq!(features.len(), 3, "{features:?}");
+        let by = |p: fn(&FeatureSummary) -> bool| features.iter().find(|f| p(f)).unwrap().label;
+        let mesa = by(|f| f.stands_on.is_none() && f.polarity == Polarity::Bump);
+        let cone = by(|f| f.stands_on.is_some());
+        let dent = by(|f| f.polarity == Polarity::Dent);
+        let mut feet = vec![Foot::default(); 4];
+        feet[mesa].correction_um = 0.02;
+        feet[cone].correction_um = 0.5; // stands on the mesa: its own is not used
+        feet[dent].correction_um = 0.01;
+        let mut h = r.height_um.clone();
+        apply_feet(&mut features, &r.label, &feet, &mut h);
+        let moved = |x, y| h.get(x, y) - r.height_um.get(x, y);
+        assert!((moved(39, 39) - 0.02).abs() < 1e-12, "the cone's apex");
+        assert!((moved(39, 14) - 0.02).abs() < 1e-12, "the mesa's ring");
+        assert!((moved(95, 39) + 0.01).abs() < 1e-12, "the dent's floor");
+        assert_eq!(moved(2, 2), 0.0, "the level background");
+        let (before, after) = (&r.features[cone - 1], &features[cone - 1]);
+        assert_eq!(after.label, cone);
+        assert!((after.base_height_um - before.base_height_um - 0.02).abs() < 1e-12);
+        assert_eq!(after.peak_height_um, before.peak_height_um);
+        assert_eq!(after.foot_correction_um, 0.0);
+        let (before, after) = (&r.features[dent - 1], &features[dent - 1]);
+        assert_eq!(after.label, dent);
+        assert!((after.peak_height_um - before.peak_height_um - 0.01).abs() < 1e-12);
+        assert_eq!(after.foot_correction_um, 0.01);
+        let n = r.label.iter().filter(|&&l| l as usize == dent).count() as f64;
+        let dv = after.volume_um3 - before.volume_um3;
+        assert!((dv - 0.01 * n * 25.0).abs() < 1e-9, "{dv}");
+    }
 
     /// 1 and 4 on the background, 2 on 1, 3 on 2 (a stack of three).
     fn stacks() -> Stacks {
