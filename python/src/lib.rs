@@ -118,5 +118,6 @@ mod _native {
     use super::batch::{BatchFolder, batch_folder_names, batch_image, expand_inputs};
 
     #[pymodule_export]
-    const SUMMARY_CSV_HEADER: [&str; 22] = oneshot_brdf::station::summary::CSV_HEADER;
+    const SUMMARY_CSV_HEADER: [&str; oneshot_brdf::station::summary::CSV_HEADER.len()] =
+        oneshot_brdf::station::summary::CSV_HEADER;
 }

@@ -12,22 +12,28 @@ use crate::station::batch::ImageResult;
 use serde_json::Value;
 use std::path::PathBuf;
 
-/// The columns of `summary.csv`.
-pub const CSV_HEADER: [&str; 22] = [
+/// The columns of `summary.csv`. Those from `peak_height_um` to `aliased_px` are the
+/// feature's keys in `summary.json` (the `_u_` ones its expanded uncertainties, k = 2,
+/// empty where unknown or not computed).
+pub const CSV_HEADER: [&str; 26] = [
     "image",
     "status",
     "feature",
     "peak_height_um",
+    "peak_u_um",
     "peak_is_lower_bound",
     "touches_frame",
     "volume_um3",
+    "volume_u_um3",
     "footprint_mm2",
     "max_inclination_deg",
     "contact_angle_deg",
+    "contact_angle_u_deg",
     "contact_angle_method",
     "polarity",
     "invalid_px",
     "over_range_px",
+    "aliased_px",
     "Sa_um",
     "Sq_um",
     "Sz_um",
@@ -37,6 +43,14 @@ pub const CSV_HEADER: [&str; 22] = [
     "feature_verdict",
     "feature_failed_limits",
 ];
+
+/// The column named `name` of [`CSV_HEADER`].
+fn col(name: &str) -> usize {
+    CSV_HEADER
+        .iter()
+        .position(|c| *c == name)
+        .expect("a column of CSV_HEADER")
+}
 
 /// The file name of the summary in a batch's root folder.
 pub const SUMMARY_CSV: &str = "summary.csv";
@@ -73,10 +87,10 @@ pub fn csv_rows(r: &ImageResult) -> Vec<Vec<String>> {
     base[0] = name;
     base[1] = r.status.clone();
     let Some(s) = &r.summary else {
-        base[17] = r.error.clone().unwrap_or_default();
+        base[col("message")] = r.error.clone().unwrap_or_default();
         return vec![base];
     };
-    base[17] = joined(s.get("warnings"));
+    base[col("message")] = joined(s.get("warnings"));
     let features = s
         .get("features")
         .and_then(Value::as_array)
@@ -84,8 +98,8 @@ pub fn csv_rows(r: &ImageResult) -> Vec<Vec<String>> {
         .unwrap_or_default();
     let verdict = s.get("verdict").filter(|v| !v.is_null());
     if let Some(v) = verdict {
-        base[18] = cell(v, "result");
-        base[19] = joined(v.get("failed"));
+        base[col("verdict")] = cell(v, "result");
+        base[col("image_failed_limits")] = joined(v.get("failed"));
     }
     if features.is_empty() {
         base[2] = "0".into();
@@ -100,17 +114,18 @@ pub fn csv_rows(r: &ImageResult) -> Vec<Vec<String>> {
         .map(|(k, f)| {
             let mut row = base.clone();
             if let Some(fv) = feature_verdicts.and_then(|a| a.get(k)) {
-                row[20] = cell(fv, "result");
-                row[21] = joined(fv.get("failed"));
+                row[col("feature_verdict")] = cell(fv, "result");
+                row[col("feature_failed_limits")] = joined(fv.get("failed"));
             }
             row[2] = f.get("label").map_or(String::new(), |l| l.to_string());
-            // Columns 3..14 are named as the feature's keys in summary.json.
-            for (i, k) in CSV_HEADER.iter().enumerate().take(14).skip(3) {
+            // The columns up to the ISO ones are named as the feature's keys.
+            let sa = col("Sa_um");
+            for (i, k) in CSV_HEADER.iter().enumerate().take(sa).skip(3) {
                 row[i] = cell(f, k);
             }
             let iso = f.get("iso").cloned().unwrap_or(Value::Null);
             for (i, k) in ["Sa", "Sq", "Sz"].iter().enumerate() {
-                row[14 + i] = cell(&iso, k);
+                row[sa + i] = cell(&iso, k);
             }
             row
         })
@@ -156,6 +171,7 @@ mod tests {
             "warnings": ["w1", "w2"],
             "features": [
                 {"label": 1, "peak_height_um": 37.0512345678, "touches_frame": false,
+                 "peak_u_um": 0.0412, "aliased_px": 0,
                  "polarity": "Bump", "contact_angle_deg": null, "iso": {"Sa": 1.5, "Sq": 2.0, "Sz": 3.25}},
                 {"label": 2, "peak_height_um": 1.0, "iso": null},
             ]
@@ -168,13 +184,20 @@ mod tests {
             (r[0].as_str(), r[1].as_str(), r[2].as_str()),
             ("imgs/a.png", "ok", "1")
         );
-        assert_eq!(r[3], "37.051235");
-        assert_eq!(r[5], "false");
-        assert_eq!(r[9], "", "null is an empty cell");
-        assert_eq!(r[11], "Bump");
-        assert_eq!((r[14].as_str(), r[16].as_str()), ("1.500000", "3.250000"));
-        assert_eq!(r[17], "w1 | w2");
-        assert_eq!(rows[1][14], "");
+        assert_eq!(r[col("peak_height_um")], "37.051235");
+        assert_eq!(r[col("peak_u_um")], "0.041200");
+        assert_eq!(r[col("aliased_px")], "0.000000");
+        assert_eq!(r[col("touches_frame")], "false");
+        assert_eq!(r[col("contact_angle_deg")], "", "null is an empty cell");
+        assert_eq!(r[col("volume_u_um3")], "", "absent is an empty cell");
+        assert_eq!(r[col("polarity")], "Bump");
+        assert_eq!(
+            (r[col("Sa_um")].as_str(), r[col("Sz_um")].as_str()),
+            ("1.500000", "3.250000")
+        );
+        assert_eq!(r[col("message")], "w1 | w2");
+        assert_eq!(rows[1][col("Sa_um")], "");
+        assert_eq!(rows[1][col("peak_u_um")], "", "no U: empty, never 0");
     }
 
     #[test]
@@ -185,7 +208,7 @@ mod tests {
         let rows = csv_rows(&result(None, Some("imgs/a.png: broken")));
         assert_eq!(rows.len(), 1);
         assert_eq!(
-            (rows[0][1].as_str(), rows[0][17].as_str()),
+            (rows[0][1].as_str(), rows[0][col("message")].as_str()),
             ("error", "imgs/a.png: broken")
         );
         assert_eq!(rows[0][2], "");
