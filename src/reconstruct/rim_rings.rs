@@ -62,31 +62,45 @@ pub(crate) fn spacing_px(r: &Rings) -> Option<f64> {
 /// lost in the noise) over [`RING_TAIL_PX`], rounded, 1 … [`MAX_RING_WIDTH`] (1 where
 /// the slope does not rise inward).
 pub(crate) fn ring_width(r: &Rings) -> usize {
-    let Some(spacing_px) = spacing_px(r) else {
+    let Some(line) = fit_rings::<2>(r, Some) else {
         return 1;
     };
-    let (mut sw, mut st, mut sa, mut stt, mut sta) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for i in 1..RINGS {
-        let (w, t, a) = (
-            r.n[i] as f64,
-            i as f64 * spacing_px,
-            r.alpha[i] / r.n[i] as f64,
-        );
-        (sw, st, sa, stt, sta) = (
-            sw + w,
-            st + w * t,
-            sa + w * a,
-            stt + w * t * t,
-            sta + w * t * a,
-        );
-    }
-    let slope = (sw * sta - st * sa) / (sw * stt - st * st);
-    let len = sa / sw / slope;
+    let (sa, sw) = (1..RINGS).fold((0.0, 0.0), |(a, w), i| (a + r.alpha[i], w + r.n[i] as f64));
+    let len = sa / sw / line[1];
     if len.is_finite() && len > 0.0 {
         ((len / RING_TAIL_PX).round() as usize).clamp(1, MAX_RING_WIDTH)
     } else {
         1
     }
+}
+
+/// Least squares of `f` of rings 1 … [`RINGS`] − 1's mean slopes, weighted by their
+/// counts, in the `N` coefficients of c₀ + c₁t + c₂t²/2 + … + cₖtᵏ/k! (`N` = 2 a
+/// straight line, 3 a quadratic), t each ring's mean distance inward
+/// ([`ring_t_px`], pixels); None where `f` cannot read a ring, the rings have no
+/// spacing or the fit is singular.
+pub(crate) fn fit_rings<const N: usize>(
+    r: &Rings,
+    f: impl Fn(f64) -> Option<f64>,
+) -> Option<nalgebra::SVector<f64, N>> {
+    let spacing_px = spacing_px(r)?;
+    let (mut m, mut v) = (
+        nalgebra::SMatrix::<f64, N, N>::zeros(),
+        nalgebra::SVector::<f64, N>::zeros(),
+    );
+    for i in 1..RINGS {
+        let (t, n) = (ring_t_px(r, i, spacing_px), r.n[i] as f64);
+        let y = f(r.alpha[i] / n)?;
+        let mut row = nalgebra::SVector::<f64, N>::zeros();
+        let mut term = 1.0;
+        for k in 0..N {
+            row[k] = term;
+            term *= t / (k + 1) as f64;
+        }
+        m += row * row.transpose() * n;
+        v += row * (y * n);
+    }
+    m.try_inverse().map(|m| m * v)
 }
 
 /// 1 / max(|cos φ|, |sin φ|) for the direction φ of θ's central-difference gradient

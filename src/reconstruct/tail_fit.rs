@@ -28,7 +28,7 @@
 //! bending length by its inverse); the foot is then uniform over [F, G]
 //! (`Tail::range_um`).
 
-use crate::reconstruct::rim_rings::{RINGS, Rings, ring_t_px, spacing_px};
+use crate::reconstruct::rim_rings::{RINGS, Rings, fit_rings, ring_t_px, spacing_px};
 
 /// The largest shape κ a tail is read with (κ → 2 is a power law whose height does
 /// not converge).
@@ -52,21 +52,9 @@ pub const GAUSS_KAPPA: [f64; 2] = [0.3, 0.6];
 /// family's α²/(α′·(2 − κ)) mid-span less the line's gain from the rim, (lowest,
 /// highest); None where the slope or its rise inward is not positive.
 pub(crate) fn shape_range_um(r: &Rings, px_um: f64) -> Option<(f64, f64)> {
-    let spacing_px = spacing_px(r)?;
-    let (mut sw, mut st, mut sa, mut stt, mut sta) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for i in 1..RINGS {
-        let (w, t) = (r.n[i] as f64, ring_t_px(r, i, spacing_px));
-        (sw, st, sa, stt, sta) = (
-            sw + w,
-            st + w * t,
-            sa + r.alpha[i],
-            stt + w * t * t,
-            sta + t * r.alpha[i],
-        );
-    }
-    let b = (sw * sta - st * sa) / (sw * stt - st * st);
-    let a = (sa - b * st) / sw;
-    let tc = 0.5 * (ring_t_px(r, 1, spacing_px) + ring_t_px(r, RINGS - 1, spacing_px));
+    let line = fit_rings::<2>(r, Some)?;
+    let (a, b) = (line[0], line[1]);
+    let tc = mid_span_px(r)?;
     let alpha = a + b * tc;
     if !(alpha > 0.0 && b > 0.0) {
         return None;
@@ -112,11 +100,10 @@ impl Tail {
 /// falls as a polynomial (a quadratic holds a linear fall exactly, where the log's
 /// only nears it), blended between; None where neither fit can read it.
 pub(crate) fn tail_um(r: &Rings, px_um: f64, clamp: bool) -> Option<Tail> {
-    let spacing = spacing_px(r)?;
-    let tc = 0.5 * (ring_t_px(r, 1, spacing) + ring_t_px(r, RINGS - 1, spacing));
-    let slopes = fit_rings(r, Some).and_then(|c| slope_tail(&c, tc, px_um, clamp));
-    let logs =
-        fit_rings(r, |a| (a > 0.0).then(|| a.ln())).and_then(|c| log_tail(&c, tc, px_um, clamp));
+    let tc = mid_span_px(r)?;
+    let slopes = fit_rings::<3>(r, Some).and_then(|c| slope_tail(&c, tc, px_um, clamp));
+    let logs = fit_rings::<3>(r, |a| (a > 0.0).then(|| a.ln()))
+        .and_then(|c| log_tail(&c, tc, px_um, clamp));
     match (slopes, logs) {
         (Some(p), Some((_, 0.0))) => Some(p),
         (Some(p), Some((l, w))) => {
@@ -136,21 +123,11 @@ pub(crate) fn tail_um(r: &Rings, px_um: f64, clamp: bool) -> Option<Tail> {
     }
 }
 
-/// Least squares of `f` of the rings' mean slopes in (c₀, c₁, c₂) of c₀ + c₁t +
-/// c₂t²/2 (t inward, pixels; ring i of width w holds the pixel rings (i − 1)·w + 1 …
-/// i·w), weighted by the rings' counts; None where `f` cannot read a ring or the
-/// rings have no spacing.
-fn fit_rings(r: &Rings, f: impl Fn(f64) -> Option<f64>) -> Option<nalgebra::Vector3<f64>> {
-    let spacing_px = spacing_px(r)?;
-    let (mut m, mut v) = (nalgebra::Matrix3::zeros(), nalgebra::Vector3::zeros());
-    for i in 1..RINGS {
-        let (t, n) = (ring_t_px(r, i, spacing_px), r.n[i] as f64);
-        let y = f(r.alpha[i] / n)?;
-        let row = nalgebra::Vector3::new(1.0, t, t * t / 2.0);
-        m += row * row.transpose() * n;
-        v += row * (y * n);
-    }
-    m.try_inverse().map(|m| m * v)
+/// The middle of the fitted rings' span inward, pixels, where κ, α and α′ are read
+/// (None where the rings have no spacing).
+fn mid_span_px(r: &Rings) -> Option<f64> {
+    let spacing = spacing_px(r)?;
+    Some(0.5 * (ring_t_px(r, 1, spacing) + ring_t_px(r, RINGS - 1, spacing)))
 }
 
 /// The reading of κ: None where it is NaN or, unless `clamp`, at least
@@ -301,8 +278,8 @@ mod tests {
             (tail.mid_um() / exact - 1.0).abs() < 1e-5,
             "{tail:?} vs {exact}"
         );
-        let tc = 0.5 * (ring_t_px(&r, 1, 1.0) + ring_t_px(&r, RINGS - 1, 1.0));
-        let slopes = slope_tail(&fit_rings(&r, Some).unwrap(), tc, 4.7, true).unwrap();
+        let tc = mid_span_px(&r).unwrap();
+        let slopes = slope_tail(&fit_rings::<3>(&r, Some).unwrap(), tc, 4.7, true).unwrap();
         assert!(slopes.family_um < 0.9 * exact, "{slopes:?} vs {exact}");
     }
 
