@@ -162,6 +162,35 @@ fn a_bump_on_a_pad_moves_with_the_pads_foot() {
     assert_covered(&top);
 }
 
+/// A camera that correlates its neighbouring pixels' noise (demosaicing, compression;
+/// here a Gaussian of σ 2 px, each pixel keeping its variance) on the paper's
+/// surface: the local spread inside the features sees a small part of that noise,
+/// and a height's path sums it with a correlation τ ≈ 7. Read as independent noise,
+/// 90.7 % of the pixels were within ±U over these seeds; the noise shape read on the
+/// surface's flat patches restores the coverage.
+#[test]
+fn expanded_uncertainty_covers_correlated_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut scene: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("calib-data/scenes/paper-trig-1deg.json")).unwrap(),
+    )
+    .unwrap();
+    scene["camera"] = serde_json::json!({ "noise_correlation_px": 2.0 });
+    let scene_file = dir.path().join("correlated.json");
+    std::fs::write(&scene_file, scene.to_string()).unwrap();
+    let mut cov = Coverage::default();
+    for seed in ["11", "12", "13"] {
+        let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, &[], &mut cov);
+        let shape = &summary["uncertainty"]["noise_shape"];
+        let tau = shape["path_factor"].as_f64().unwrap();
+        // A Gaussian correlation of σ 2 px: τ = 1 + 2·Σ exp(−j²/16) over j ≤ 6 = 6.9
+        // (each tile's own mean takes a few per cent).
+        assert!((6.0..7.5).contains(&tau), "seed {seed}: {shape}");
+        assert_peaks_covered(&summary, &truth, seed, true);
+    }
+    assert_covered(&cov);
+}
+
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
 /// and checks the coverage (module doc).
 fn coverage_of(scene: &str, extra: &[&str]) {

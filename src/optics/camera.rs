@@ -8,10 +8,16 @@
 //! noise `read_noise_e` → back to full-scale units, clipped to [0, 1] → optional sRGB
 //! encoding → 8- or 16-bit quantisation. Every draw comes from a ChaCha8 stream seeded
 //! by `(seed, row)`, so a render is bit-reproducible whatever the thread count.
+//!
+//! A camera that demosaics or compresses its frames correlates the noise of
+//! neighbouring pixels: `noise_correlation_px` > 0 blurs the noise (the noisy frame
+//! minus the noiseless one) by a Gaussian of that σ, scaled so that each pixel keeps
+//! its variance ([`correlate_noise`]), before the encoding.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson, StandardNormal};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Camera settings; `Default` is the toolkit's reference camera.
@@ -30,7 +36,13 @@ pub struct CameraConfig {
     pub noise: bool,
     /// Encode the output with the sRGB curve (false: linear output).
     pub srgb: bool,
+    /// σ of the Gaussian that correlates the noise of neighbouring pixels, pixels
+    /// (0: independent pixels; at most [`MAX_NOISE_CORRELATION_PX`]).
+    pub noise_correlation_px: f64,
 }
+
+/// The largest `noise_correlation_px` accepted.
+pub const MAX_NOISE_CORRELATION_PX: f64 = 8.0;
 
 impl Default for CameraConfig {
     fn default() -> Self {
@@ -41,6 +53,7 @@ impl Default for CameraConfig {
             vignetting: 0.05,
             noise: true,
             srgb: false,
+            noise_correlation_px: 0.0,
         }
     }
 }
@@ -75,6 +88,11 @@ impl CameraConfig {
             "vignetting",
             self.vignetting,
             (0.0..1.0).contains(&self.vignetting),
+        )?;
+        check(
+            "noise_correlation_px",
+            self.noise_correlation_px,
+            (0.0..=MAX_NOISE_CORRELATION_PX).contains(&self.noise_correlation_px),
         )
     }
 
@@ -112,6 +130,63 @@ impl CameraConfig {
     }
 }
 
+/// The unit-energy Gaussian kernel of σ `sigma_px` (Σ w² = 1, radius 3σ): a noise
+/// field blurred by it along rows and then columns keeps each pixel's variance.
+fn unit_energy_kernel(sigma_px: f64) -> Vec<f32> {
+    let r = (3.0 * sigma_px).ceil() as i64;
+    let w: Vec<f64> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma_px * sigma_px)).exp())
+        .collect();
+    let norm = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+    w.iter().map(|v| (v / norm) as f32).collect()
+}
+
+/// `clean + blur(noisy − clean)`, clipped to [0, 1]: the noise of `noisy` (linear,
+/// full scale, channel by channel) correlated over neighbouring pixels by a Gaussian
+/// of σ `sigma_px` that keeps each pixel's variance; the frame's edges are mirrored.
+pub fn correlate_noise(clean: &[[f32; 3]], noisy: &mut [[f32; 3]], nx: usize, sigma_px: f64) {
+    let ny = clean.len() / nx.max(1);
+    let w = unit_energy_kernel(sigma_px);
+    let r = (w.len() / 2) as i64;
+    let mirror = |i: i64, n: usize| {
+        let n = n as i64;
+        let i = i.rem_euclid(2 * n);
+        (if i < n { i } else { 2 * n - 1 - i }) as usize
+    };
+    let noise: Vec<[f32; 3]> = clean
+        .iter()
+        .zip(noisy.iter())
+        .map(|(c, v)| [0, 1, 2].map(|ch| v[ch] - c[ch]))
+        .collect();
+    let pass = |src: &[[f32; 3]], along_rows: bool| -> Vec<[f32; 3]> {
+        (0..nx * ny)
+            .into_par_iter()
+            .map(|k| {
+                let (x, y) = ((k % nx) as i64, (k / nx) as i64);
+                let mut acc = [0.0f32; 3];
+                for (i, &wi) in w.iter().enumerate() {
+                    let d = i as i64 - r;
+                    let q = if along_rows {
+                        (y as usize) * nx + mirror(x + d, nx)
+                    } else {
+                        mirror(y + d, ny) * nx + x as usize
+                    };
+                    for ch in 0..3 {
+                        acc[ch] += wi * src[q][ch];
+                    }
+                }
+                acc
+            })
+            .collect()
+    };
+    let blurred = pass(&pass(&noise, true), false);
+    for ((v, c), b) in noisy.iter_mut().zip(clean).zip(&blurred) {
+        for ch in 0..3 {
+            v[ch] = (c[ch] + b[ch]).clamp(0.0, 1.0);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,6 +208,33 @@ mod tests {
                 "{value}: {var} vs {expect}"
             );
         }
+    }
+
+    #[test]
+    fn correlated_noise_keeps_its_variance_and_is_correlated() {
+        let (nx, ny) = (256, 256);
+        let cam = CameraConfig::default();
+        let clean = vec![[0.5f32; 3]; nx * ny];
+        let mut rng = CameraConfig::row_rng(3, 0);
+        let mut noisy: Vec<[f32; 3]> = clean
+            .iter()
+            .map(|c| c.map(|v| cam.expose(v as f64, &mut rng) as f32))
+            .collect();
+        let var = |v: &[[f32; 3]], lag: usize| {
+            let n = v.len() - lag;
+            (0..n)
+                .map(|k| ((v[k][1] - 0.5) * (v[k + lag][1] - 0.5)) as f64)
+                .sum::<f64>()
+                / n as f64
+        };
+        let before = var(&noisy, 0);
+        correlate_noise(&clean, &mut noisy, nx, 1.5);
+        let after = var(&noisy, 0);
+        assert!((after / before - 1.0).abs() < 0.1, "{after} vs {before}");
+        // A Gaussian of σ 1.5 px correlates neighbours by exp(−1/(4σ²)) ≈ 0.89.
+        let rho = var(&noisy, 1) / after;
+        assert!((rho - 0.895).abs() < 0.05, "{rho}");
+        assert!(unit_energy_kernel(1.5).iter().map(|w| w * w).sum::<f32>() - 1.0 < 1e-5);
     }
 
     #[test]

@@ -59,12 +59,37 @@ impl Renderer {
     /// Renders a θ field (radians; NaN renders black) to full-scale RGB in [0, 1]
     /// (sRGB-encoded when the camera says so), reproducibly from `seed`.
     pub fn render(&self, theta_rad: &Grid<f64>, seed: u64) -> Grid<[f32; 3]> {
+        let cam = &self.camera;
+        let mut out = self.render_linear(theta_rad, seed, cam.noise);
+        if cam.noise && cam.noise_correlation_px > 0.0 {
+            let clean = self.render_linear(theta_rad, seed, false);
+            let nx = out.nx();
+            crate::optics::camera::correlate_noise(
+                clean.data(),
+                out.data_mut(),
+                nx,
+                cam.noise_correlation_px,
+            );
+        }
+        if cam.srgb {
+            out.data_mut()
+                .par_iter_mut()
+                .for_each(|px| *px = px.map(|v| linear_to_srgb(v as f64) as f32));
+        }
+        out
+    }
+
+    /// The linear full-scale image, with or without the camera's noise.
+    fn render_linear(&self, theta_rad: &Grid<f64>, seed: u64, noise: bool) -> Grid<[f32; 3]> {
         let (nx, ny) = (theta_rad.nx(), theta_rad.ny());
         let mut out = Grid::filled(nx, ny, theta_rad.pixel_um(), [0.0f32; 3]);
         let cx = (nx as f64 - 1.0) / 2.0;
         let cy = (ny as f64 - 1.0) / 2.0;
         let corner_sq = (cx * cx + cy * cy).max(1.0);
-        let cam = &self.camera;
+        let cam = CameraConfig {
+            noise,
+            ..self.camera.clone()
+        };
         out.data_mut()
             .par_chunks_mut(nx.max(1))
             .enumerate()
@@ -77,8 +102,7 @@ impl Renderer {
                     let gain = cam.exposure * cam.vignette((dx * dx + dy * dy) / corner_sq);
                     let c = self.transmitted(th);
                     for ch in 0..3 {
-                        let v = cam.expose(c[ch] as f64 * gain, &mut rng);
-                        px[ch] = if cam.srgb { linear_to_srgb(v) } else { v } as f32;
+                        px[ch] = cam.expose(c[ch] as f64 * gain, &mut rng) as f32;
                     }
                 }
             });

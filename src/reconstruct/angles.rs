@@ -173,6 +173,9 @@ pub(crate) struct AngleInput {
     /// Where the image file declares a tone encoding other than the one it is read
     /// with, the warning that says so ([`crate::io::tone`]).
     pub tone_note: Option<String>,
+    /// How the image's noise spreads over neighbouring pixels (images with enough
+    /// level background only).
+    pub noise_shape: Option<crate::reconstruct::noise_shape::NoiseShape>,
 }
 
 impl AngleInput {
@@ -182,6 +185,12 @@ impl AngleInput {
         self.calibration_u
             .as_ref()
             .map_or(self.flat_deg, |c| c.dead_zone_theta_deg)
+    }
+
+    /// How the noise spreads over neighbouring pixels: as measured, else independent.
+    pub(crate) fn noise_shape(&self) -> crate::reconstruct::noise_shape::NoiseShape {
+        self.noise_shape
+            .unwrap_or(crate::reconstruct::noise_shape::NoiseShape::INDEPENDENT)
     }
 }
 
@@ -367,6 +376,7 @@ impl AngleOptions<'_> {
             invalid_px,
             over_range: None,
             aliased_px: Vec::new(),
+            noise_shape: None,
             calibration_u: None,
             tone_note: None,
         }
@@ -433,6 +443,7 @@ fn image_angles(
         invalid_px,
         over_range: over,
         aliased_px: am.aliased_px,
+        noise_shape: am.noise_shape,
         calibration_u: Some(CalibrationU {
             theta_u_deg: fit.residuals.u_theta_global_deg(),
             dead_zone_theta_deg: fit.dead_zone.theta_max_deg,

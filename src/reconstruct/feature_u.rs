@@ -13,7 +13,8 @@ use crate::reconstruct::uncertainty::UncertaintyBudget;
 
 /// Each feature's U of its peak, volume (U summed over the footprint) and contact
 /// angle (the calibration's band `u_cal_deg` at θ = twice the
-/// angle, the rim's noise over √n, and for a rim mean the dead zone).
+/// angle, the rim's noise over √(n/τ) for the noise's path factor τ, and for a rim
+/// mean the dead zone).
 ///
 /// The peak's U is the peak pixel's, or more where another pixel's |h| + U reaches
 /// higher: the true summit may lie there (a flat top read as flat, whose highest
@@ -92,7 +93,7 @@ pub(crate) fn feature_uncertainty(
             b.calibration_u_theta_deg
         };
         let u_alpha = ((u_cal / 2.0).powi(2)
-            + (b.theta_noise_median_deg / 2.0).powi(2) / rim_n
+            + (b.theta_noise_median_deg / 2.0).powi(2) * b.noise_shape.path_factor / rim_n
             + dead * dead)
             .sqrt();
         f.contact_angle_u_deg = Some(k * u_alpha);

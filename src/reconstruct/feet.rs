@@ -348,7 +348,8 @@ mod tests {
         dead_deg: f64,
         u_cal_deg: &dyn Fn(f64) -> f64,
     ) -> Vec<Foot> {
-        let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta, label, dead_deg);
+        let noise =
+            crate::reconstruct::uncertainty::theta_noise_deg(theta, label, dead_deg, 9.0 / 8.0);
         feet(theta, h, label, dead_deg, &noise, u_cal_deg)
     }
 

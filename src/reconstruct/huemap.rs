@@ -28,6 +28,7 @@ use crate::grid::Grid;
 use crate::hue::{hue_fast, srgb_to_linear};
 use crate::reconstruct::branch::{aliased, dead_zone_patches};
 use crate::reconstruct::lap;
+use crate::reconstruct::noise_shape::NoiseShape;
 use crate::reconstruct::regions::{
     box_mask, box_pixels, components8, flood_from_outside, grown, neighbours4, patch4,
 };
@@ -90,6 +91,10 @@ pub struct AngleMap {
     pub invalid: Grid<Invalid>,
     /// Indices of the aliased pixels (see the module doc), ascending; usually none.
     pub aliased_px: Vec<usize>,
+    /// How the noise spreads over neighbouring pixels, read on the dead zone's hue
+    /// (the level background, flat tops: [`crate::reconstruct::noise_shape`]); None
+    /// where too little of it is in the frame.
+    pub noise_shape: Option<NoiseShape>,
 }
 
 pub use crate::reconstruct::branch::{ALIAS_MIN_PX, ALIAS_STEP_DEG, ALIAS_WRAPPED_STEP_DEG};
@@ -260,6 +265,13 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         .collect();
     lap(&mut t, "clusters");
     let in_box = box_mask(&boxes, nx, ny);
+    let noise_shape = {
+        let background = |k: usize| {
+            (zero_mask[k] && reason[k] == Invalid::None).then(|| start_value(wv[k]) as f64)
+        };
+        crate::reconstruct::noise_shape::measure(&background, nx, ny)
+    };
+    lap(&mut t, "noise shape");
     // Inside the boxes, background is what connects through dead-zone pixels to the
     // background outside every box. Dead-zone pixels on the frame border are not
     // background by themselves: where a feature is cut by the frame, the lines where u
@@ -441,6 +453,7 @@ pub fn angle_map(img: &Grid<[f32; 3]>, cal: &Calibration, p: &HueMapParams) -> A
         theta_deg: Grid::from_vec(nx, ny, img.pixel_um(), theta).expect("sized"),
         invalid: Grid::from_vec(nx, ny, img.pixel_um(), reason).expect("sized"),
         aliased_px,
+        noise_shape,
     }
 }
 

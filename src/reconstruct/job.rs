@@ -378,9 +378,29 @@ impl ReconstructJob {
         };
         let (theta, dead_deg) = (&a.theta_deg, a.dead_zone_deg());
         let mut t = Instant::now();
-        let noise = crate::reconstruct::uncertainty::theta_noise_deg(theta, &r.label, dead_deg);
-        let mut feet =
-            crate::reconstruct::feet::feet(theta, &r.height_um, &r.label, dead_deg, &noise, &u_cal);
+        let shape = a.noise_shape();
+        let noise = crate::reconstruct::uncertainty::theta_noise_deg(
+            theta,
+            &r.label,
+            dead_deg,
+            shape.variance_factor,
+        );
+        // The feet average slopes over rings and sectors of neighbouring pixels, whose
+        // mean's variance the noise's correlation along them multiplies by τ.
+        let tau = shape.path_factor;
+        let ring_noise = if tau > 1.0 {
+            noise.map_par(|v| v * tau.sqrt())
+        } else {
+            noise.clone()
+        };
+        let mut feet = crate::reconstruct::feet::feet(
+            theta,
+            &r.height_um,
+            &r.label,
+            dead_deg,
+            &ring_noise,
+            &u_cal,
+        );
         crate::reconstruct::lap(&mut t, "feet");
         // A feature solved from its contact line has no swallowed foot (the two stages
         // judge a rim's steepness from different pixels; the line's fit decides), nor
@@ -508,6 +528,7 @@ impl ReconstructJob {
             calibration_u_theta_deg: cal.theta_u_deg,
             dead_zone_theta_deg: cal.dead_zone_theta_deg,
             pixel_u_rel: 0.0,
+            noise_path_factor: a.noise_shape().path_factor,
         };
         // The feet's noise map: read with the same dead zone (the calibration's).
         let pert = unc::perturbations(
@@ -556,6 +577,7 @@ impl ReconstructJob {
             calibration_u_theta_deg: p.calibration_u_theta_deg,
             dead_zone_theta_deg: p.dead_zone_theta_deg,
             pixel_u_rel: p.pixel_u_rel,
+            noise_shape: a.noise_shape(),
         };
         Ok(Some((u, budget)))
     }

@@ -4,6 +4,8 @@
 //! * [`input`] – angle fields (TIFF, CSV, `.npy`) and pixel sizes with units.
 //! * [`angles`] – the input (file or in memory) → θ with its pixel size and invalid pixels.
 //! * [`huemap`] – image → θ through the calibration, with spatial hue unwrapping.
+//! * [`noise_shape`] – how the image's noise spreads over neighbouring pixels, read
+//!   on its level background.
 //! * [`branch`] – where the unwrapped hue's branch may be wrong (aliasing, contact
 //!   lines with no flat top).
 //! * [`validity`] – over-range and invalid pixels, and what they mean for heights.
@@ -38,6 +40,7 @@ pub mod height;
 pub mod huemap;
 pub mod input;
 pub mod job;
+pub mod noise_shape;
 pub mod pins;
 pub mod record;
 pub mod regions;

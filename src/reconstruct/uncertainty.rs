@@ -5,9 +5,15 @@
 //! **Sources**, per pixel, in θ (degrees) unless said:
 //! * *random*: the image's own θ noise, measured from the local spread inside the
 //!   features: r = θ − (3×3 mean) has variance 8/9·σ² for independent noise, and is
-//!   blind to planes; σ²(p) is 9/8 of the mean r² over a (2·[`NOISE_RADIUS_PX`] + 1)²
+//!   blind to planes; σ²(p) is the mean r² over a (2·[`NOISE_RADIUS_PX`] + 1)²
 //!   window of pixels whose 3×3 neighbourhood lies inside a feature above the dead
-//!   zone (a feature's median where a window has none).
+//!   zone (a feature's median where a window has none), times the noise shape's
+//!   variance factor ([`crate::reconstruct::noise_shape`]: 9/8 for independent
+//!   pixels, more where the camera correlates neighbours, whose r sees less of the
+//!   noise). The slopes' curvature also reads in r (∇²θ/3): small beside
+//!   independent noise, but multiplied by the factor it makes σ conservative where
+//!   the noise is strongly correlated (measured: 2.2 × at a Gaussian correlation of
+//!   σ 1.5 px on the paper's surface, whose coverage then reads 99 %).
 //! * *calibration*: the calibration's band u_cal(θ), the fitted curve's standard
 //!   uncertainty per θ bin ([`crate::calib::band`]) with the repeatability (`fit.json`
 //!   residuals; the held-out RMS per bin in a version-2 file, the global held-out RMS
@@ -24,8 +30,10 @@
 //! ∫ δf ds along the same characteristic: the difference of two solves, one with f + δf.
 //! A systematic error (calibration, dead zone) adds along the path: δf = sec²α·u_α.
 //! Independent noise adds in quadrature: the variance is Δs·∫ g² ds with g = sec²α·σ_α,
-//! the solve of f + Δs·g² (the bound for one path; the solver's averaging of
-//! neighbouring paths makes the real variance smaller). The solve itself has a
+//! the solve of f + Δs·τ·g² (the bound for one path; the solver's averaging of
+//! neighbouring paths makes the real variance smaller), τ the noise shape's path
+//! factor: 1 for independent pixels, the sum of the correlations along a path for a
+//! camera that correlates neighbours. The solve itself has a
 //! truncation error that grows along the path (fmm2's: 0.003 µm on the paper's 11 µm
 //! surface at 256² with exact angles), estimated as the difference from a solve of the
 //! same angles by fmm2's defect correction (fmm2dc1; fmm2dc2 where fmm2dc1 is the
@@ -63,6 +71,9 @@ pub struct UncertaintyParams {
     pub dead_zone_theta_deg: f64,
     /// Relative standard uncertainty of the pixel size.
     pub pixel_u_rel: f64,
+    /// The noise's path factor τ ([`crate::reconstruct::noise_shape`], 1 for
+    /// independent pixels).
+    pub noise_path_factor: f64,
 }
 
 /// The model's inputs as measured on this image, for the report.
@@ -78,11 +89,14 @@ pub struct UncertaintyBudget {
     pub dead_zone_theta_deg: f64,
     /// Relative standard uncertainty of the pixel size.
     pub pixel_u_rel: f64,
+    /// How the noise spreads over neighbouring pixels (measured on the background, or
+    /// independent pixels assumed where `measured_px` is 0).
+    pub noise_shape: crate::reconstruct::noise_shape::NoiseShape,
 }
 
 /// The slope perturbations whose solves give the propagated uncertainty.
 pub struct Perturbations {
-    /// θ (degrees) with the random part's Δs·g² added to tan α (feature pixels above
+    /// θ (degrees) with the random part's Δs·τ·g² added to tan α (feature pixels above
     /// the dead zone only, so the segmentation does not change).
     pub random_theta_deg: Grid<f64>,
     /// θ with the systematic part sec²α·u_α added to tan α, and the dead zone's
@@ -97,7 +111,14 @@ fn live(theta: f64, label: u32, dead_deg: f64) -> bool {
 }
 
 /// The local θ noise of every feature pixel, degrees (see the module doc).
-pub fn theta_noise_deg(theta_deg: &Grid<f64>, label: &[u32], dead_deg: f64) -> Grid<f64> {
+/// `variance_factor` is σ² over the local spread's mean square (the noise shape's,
+/// 9/8 for independent pixels).
+pub fn theta_noise_deg(
+    theta_deg: &Grid<f64>,
+    label: &[u32],
+    dead_deg: f64,
+    variance_factor: f64,
+) -> Grid<f64> {
     let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
     let t = theta_deg.data();
     let ok = |k: usize| live(t[k], label[k], dead_deg);
@@ -145,7 +166,7 @@ pub fn theta_noise_deg(theta_deg: &Grid<f64>, label: &[u32], dead_deg: f64) -> G
                 } else {
                     median.get(&l).copied().unwrap_or(0.0)
                 };
-                (m * 9.0 / 8.0).sqrt()
+                (m * variance_factor).sqrt()
             }
         })
         .collect();
@@ -216,7 +237,7 @@ pub fn perturbations(
         }
         let sec2 = 1.0 + (t.to_radians() / 2.0).tan().powi(2);
         let g = sec2 * (noise_deg.data()[k] / 2.0).to_radians();
-        random.data_mut()[k] = add_slope(t, ds_um * g * g);
+        random.data_mut()[k] = add_slope(t, ds_um * g * g * p.noise_path_factor);
         let u_sys = sec2 * (u_cal_deg(t) / 2.0).to_radians();
         systematic.data_mut()[k] = add_slope(t, u_sys);
     }
@@ -386,7 +407,7 @@ mod tests {
         )
         .unwrap();
         let label = vec![1u32; n * n];
-        let est = theta_noise_deg(&g, &label, 0.1);
+        let est = theta_noise_deg(&g, &label, 0.1, 9.0 / 8.0);
         let mut v: Vec<f64> = est.data().to_vec();
         v.sort_by(f64::total_cmp);
         let median = v[v.len() / 2];
