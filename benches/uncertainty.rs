@@ -2,7 +2,8 @@
 //! BENCHMARKS.md: `cargo build --release && cargo bench --bench uncertainty`. Each
 //! shipped scene (and those of `calib-data/scenes/coverage/`: fine and coarse pixels,
 //! low bumps, droplets, beads, merged bumps, features cut by the frame, low Gaussians
-//! a few pixels across, flat-topped pads, a bump on a pad's flat top) is rendered by
+//! a few pixels across, flat-topped pads, a bump on a pad's flat top, the paper's
+//! surface through a camera that correlates its noise) is rendered by
 //! the real `simulate` binary five times, each with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
@@ -68,6 +69,7 @@ fn main() {
             ("coverage/small-gauss", &[]),
             ("coverage/pads", &[]),
             ("coverage/pad-with-bump", &[]),
+            ("coverage/correlated-noise", &[]),
         ],
         &mut missed,
     );
@@ -127,7 +129,12 @@ fn table(dir: &std::path::Path, system: Option<&str>, scenes: Scenes, missed: &m
                 &std::fs::read_to_string(format!("calib-data/scenes/{scene}.json")).unwrap(),
             )
             .unwrap();
-            json["camera"] = serde_json::json!({ "exposure": exposure });
+            // The scene's own camera settings stay (a correlated noise), the exposure
+            // is this render's.
+            if json["camera"].is_null() {
+                json["camera"] = serde_json::json!({});
+            }
+            json["camera"]["exposure"] = serde_json::json!(exposure);
             let file = dir.join(format!("{tag}-{seed}.json"));
             std::fs::write(&file, json.to_string()).unwrap();
             let seed = seed.to_string();
