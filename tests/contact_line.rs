@@ -485,6 +485,14 @@ fn an_anti_aliased_low_droplet_reads_its_contact_angle() {
     let angle = f["contact_angle_deg"].as_f64().unwrap();
     assert_eq!(f["contact_angle_method"], "contact-line-fit", "{f}");
     assert!((angle - 1.0).abs() <= 0.05, "{angle}°");
+    // Its line lies 0.3 px outside the truth (which side a mixed rim pixel falls is
+    // known to a pixel), which moves the extrapolated angle by 0.003°: the angle's U
+    // holds it (it was 0.0004° without the line's position).
+    let angle_u = f["contact_angle_u_deg"].as_f64().unwrap();
+    assert!(
+        (angle - 1.0).abs() <= angle_u,
+        "{angle} ± {angle_u}° misses 1°"
+    );
     let (peak, u) = (
         f["peak_height_um"].as_f64().unwrap(),
         f["peak_u_um"].as_f64().unwrap(),

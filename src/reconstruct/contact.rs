@@ -55,6 +55,13 @@ pub struct ContactLineSummary {
     pub rim_rms_px: f64,
     /// Smallest and largest contact angle along the line, degrees.
     pub contact_angle_range_deg: [f64; 2],
+    /// Where the angle was read: from this many pixels inside the line (0; more
+    /// where the rim pixels read low: they mix the two sides of the line, as a camera
+    /// that integrates over each pixel sees it), extrapolated to the line.
+    pub angle_from_px: f64,
+    /// Mean dα/dd along the line, degrees per pixel inside: what an error of the
+    /// line's position moves the angle by.
+    pub angle_gradient_deg_per_px: f64,
 }
 
 /// A feature's contact angle, how it was measured and its line if one was fitted.
@@ -96,6 +103,8 @@ pub fn contact_result(
             order: l.curve.order(),
             rim_rms_px: l.rms_cells,
             contact_angle_range_deg: [l.angle.min_deg, l.angle.max_deg],
+            angle_from_px: l.angle.from_cells,
+            angle_gradient_deg_per_px: l.angle.gradient_deg_per_cell,
         }),
     }
 }

@@ -13,8 +13,9 @@ use crate::reconstruct::uncertainty::UncertaintyBudget;
 
 /// Each feature's U of its peak, volume (U summed over the footprint) and contact
 /// angle (the calibration's band `u_cal_deg` at θ = twice the
-/// angle, the rim's noise over √(n/τ) for the noise's path factor τ, and for a rim
-/// mean the dead zone).
+/// angle, the rim's noise over √(n/τ) for the noise's path factor τ, the line
+/// position's uncertainty times the angle's gradient there, and for a rim mean the
+/// dead zone).
 ///
 /// The peak's U is the peak pixel's, or more where another pixel's |h| + U reaches
 /// higher: the true summit may lie there (a flat top read as flat, whose highest
@@ -34,14 +35,14 @@ pub(crate) fn feature_uncertainty(
     // A feature solved from a fitted contact line shifts with the line: its position's
     // standard error times the slope there. A mixed rim's heights start at its pixels
     // instead, whose own place relative to the line is no better known: the same term
-    // stands in for it.
+    // stands in for it. The angle, extrapolated to the line, moves with it too.
     let mut u_line = vec![0.0; n_labels];
+    let mut u_line_angle = vec![0.0; n_labels];
     for f in features.iter() {
         if let Some(line) = &f.contact_line {
-            let n_rim = (line.length_mm * 1e3 / px_um).max(1.0);
-            let n_eff = (n_rim / (2 * line.order + 1) as f64).max(1.0);
-            let u_pos_um = line.rim_rms_px * px_um / n_eff.sqrt();
-            u_line[f.label] = f.contact_angle_deg.to_radians().tan() * u_pos_um;
+            let u_pos_px = line_position_u_px(line, px_um);
+            u_line[f.label] = f.contact_angle_deg.to_radians().tan() * u_pos_px * px_um;
+            u_line_angle[f.label] = line.angle_gradient_deg_per_px.abs() * u_pos_px;
         }
     }
     // One pass over the frame for every feature.
@@ -92,12 +93,32 @@ pub(crate) fn feature_uncertainty(
         } else {
             b.calibration_u_theta_deg
         };
+        let line = u_line_angle.get(f.label).copied().unwrap_or(0.0);
         let u_alpha = ((u_cal / 2.0).powi(2)
             + (b.theta_noise_median_deg / 2.0).powi(2) * b.noise_shape.path_factor / rim_n
-            + dead * dead)
+            + dead * dead
+            + line * line)
             .sqrt();
         f.contact_angle_u_deg = Some(k * u_alpha);
     }
+}
+
+/// The standard uncertainty of a contact line's position, pixels: the rim midpoints'
+/// scatter over the square root of the points per fitted coefficient; where the rim
+/// pixels read low (the angle read from further in) they mix the two sides of the
+/// line, and which of them the line crosses is known only to a pixel: a uniform
+/// ±½ pixel more (measured: a 1° droplet imaged by a camera that integrates over
+/// each pixel had its line 0.30 px outside the truth, its scatter term 0.045 px).
+fn line_position_u_px(line: &crate::reconstruct::contact::ContactLineSummary, px_um: f64) -> f64 {
+    let n_rim = (line.length_mm * 1e3 / px_um).max(1.0);
+    let n_eff = (n_rim / (2 * line.order + 1) as f64).max(1.0);
+    let scatter = line.rim_rms_px / n_eff.sqrt();
+    let mixing = if line.angle_from_px > 0.0 {
+        0.5 / 3f64.sqrt()
+    } else {
+        0.0
+    };
+    scatter.hypot(mixing)
 }
 
 /// A feature with aliased pixels has no known uncertainty: NaN U on its pixels, and

@@ -41,6 +41,12 @@ pub struct ContactAngle {
     pub max_deg: f64,
     /// Cells fitted.
     pub cells: usize,
+    /// Mean dα/dd along the line, degrees per cell inside (B of the model): what an
+    /// error of the line's position moves the extrapolated angle by.
+    pub gradient_deg_per_cell: f64,
+    /// The band's inner start, cells inside the line (0, or
+    /// [`super::MIXED_FROM_CELLS`] where the rim cells read low).
+    pub from_cells: f64,
 }
 
 /// `[1, cos φ, sin φ, …]` up to `order`, appended to `row`.
@@ -96,12 +102,13 @@ pub fn fit_contact_angle(
     let c = least_squares(&kept, ka, kb)?;
     let at = |phi: f64| model(&c, phi, 0.0, ka, kb);
     let w = curve.arc_weights(720);
-    let (mut num, mut den) = (0.0, 0.0);
+    let (mut num, mut den, mut grad) = (0.0, 0.0, 0.0);
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for &(phi, len) in &w {
         let a = at(phi);
         num += a * len;
         den += len;
+        grad += (model(&c, phi, 1.0, ka, kb) - a) * len;
         lo = lo.min(a);
         hi = hi.max(a);
     }
@@ -110,6 +117,8 @@ pub fn fit_contact_angle(
         min_deg: lo,
         max_deg: hi,
         cells: kept.len(),
+        gradient_deg_per_cell: grad / den,
+        from_cells: from,
     })
 }
 
