@@ -158,8 +158,12 @@ pub fn measure(
         let (x1, y1) = (((tx + 1) * t + m).min(nx), ((ty + 1) * t + m).min(ny));
         (y0..y1).all(|y| (x0..x1).all(|x| value(y * nx + x).is_some()))
     };
-    let tiles: Vec<(usize, usize)> = (0..ny / t)
-        .flat_map(|ty| (0..nx / t).map(move |tx| (tx, ty)))
+    // A large frame's tiles are tried on a regular subset (at most 4 × MAX_TILES of
+    // them), so the search costs little beside the hue pass.
+    let all = (nx / t) * (ny / t);
+    let tiles: Vec<(usize, usize)> = (0..all)
+        .step_by(all.div_ceil(4 * MAX_TILES).max(1))
+        .map(|i| (i % (nx / t), i / (nx / t)))
         .collect::<Vec<_>>()
         .into_par_iter()
         .filter(|&(tx, ty)| clean(tx, ty))
@@ -237,6 +241,15 @@ mod tests {
         assert!((s.path_factor - 1.0).abs() < 0.03, "{s:?}");
         assert!((s.variance_factor - 9.0 / 8.0).abs() < 0.02, "{s:?}");
         assert_eq!(s.measured_px, 300 * TILE_PX * TILE_PX);
+    }
+
+    #[test]
+    fn a_large_frame_is_read_on_a_subset_of_its_tiles() {
+        let (nx, ny) = (2048, 1536);
+        let v = white(nx, ny, 4);
+        let s = measure(&|k| Some(v[k] as f64), nx, ny).unwrap();
+        assert!((s.path_factor - 1.0).abs() < 0.03, "{s:?}");
+        assert_eq!(s.measured_px, MAX_TILES * TILE_PX * TILE_PX);
     }
 
     #[test]
