@@ -388,17 +388,19 @@ impl ReconstructJob {
         // The feet average slopes over rings and sectors of neighbouring pixels, whose
         // mean's variance the noise's correlation along them multiplies by τ.
         let tau = shape.path_factor;
+        let scaled;
         let ring_noise = if tau > 1.0 {
-            noise.map_par(|v| v * tau.sqrt())
+            scaled = noise.map_par(|v| v * tau.sqrt());
+            &scaled
         } else {
-            noise.clone()
+            &noise
         };
         let mut feet = crate::reconstruct::feet::feet(
             theta,
             &r.height_um,
             &r.label,
             dead_deg,
-            &ring_noise,
+            ring_noise,
             &u_cal,
         );
         crate::reconstruct::lap(&mut t, "feet");
@@ -528,7 +530,7 @@ impl ReconstructJob {
             calibration_u_theta_deg: cal.theta_u_deg,
             dead_zone_theta_deg: cal.dead_zone_theta_deg,
             pixel_u_rel: 0.0,
-            noise_path_factor: a.noise_shape().path_factor,
+            noise_shape: a.noise_shape(),
         };
         // The feet's noise map: read with the same dead zone (the calibration's).
         let pert = unc::perturbations(
@@ -577,7 +579,7 @@ impl ReconstructJob {
             calibration_u_theta_deg: p.calibration_u_theta_deg,
             dead_zone_theta_deg: p.dead_zone_theta_deg,
             pixel_u_rel: p.pixel_u_rel,
-            noise_shape: a.noise_shape(),
+            noise_shape: p.noise_shape,
         };
         Ok(Some((u, budget)))
     }

@@ -81,6 +81,21 @@ impl NoiseShape {
     }
 }
 
+/// The local spread r = v − (3×3 mean) at (x, y), 1 ≤ x, y, of a field read by
+/// `v(x, y)`; None where any of the nine is unreadable. The statistic the θ noise is
+/// read from inside the features ([`crate::reconstruct::uncertainty::theta_noise_deg`])
+/// and whose mean square [`NoiseShape::variance_factor`] scales to σ²: one operator for
+/// both, so the factor is the one the estimate needs.
+pub fn local_spread(v: impl Fn(usize, usize) -> Option<f64>, x: usize, y: usize) -> Option<f64> {
+    let mut sum = 0.0;
+    for yy in y - 1..=y + 1 {
+        for xx in x - 1..=x + 1 {
+            sum += v(xx, yy)?;
+        }
+    }
+    Some(v(x, y)? - sum / 9.0)
+}
+
 /// Sums over one tile: d² of the values less the tile's mean, the lag products along
 /// rows and columns, and the local spread's r².
 #[derive(Debug, Clone, Copy, Default)]
@@ -129,13 +144,7 @@ fn tile_sums(v: &[f64]) -> Sums {
     }
     for y in 1..t - 1 {
         for x in 1..t - 1 {
-            let mut m = 0.0;
-            for dy in 0..3 {
-                m += d[(y + dy - 1) * t + x - 1..(y + dy - 1) * t + x + 2]
-                    .iter()
-                    .sum::<f64>();
-            }
-            let r = d[y * t + x] - m / 9.0;
+            let r = local_spread(|x, y| Some(d[y * t + x]), x, y).expect("inside the tile");
             s.r2 = (s.r2.0 + r * r, s.r2.1 + 1.0);
         }
     }

@@ -55,6 +55,7 @@
 //! and such a feature has no U of its peak or volume.
 
 use crate::grid::Grid;
+use crate::reconstruct::noise_shape::{NoiseShape, local_spread};
 
 /// Half-width of the window the local θ noise is averaged over, pixels.
 pub const NOISE_RADIUS_PX: usize = 4;
@@ -71,9 +72,9 @@ pub struct UncertaintyParams {
     pub dead_zone_theta_deg: f64,
     /// Relative standard uncertainty of the pixel size.
     pub pixel_u_rel: f64,
-    /// The noise's path factor τ ([`crate::reconstruct::noise_shape`], 1 for
-    /// independent pixels).
-    pub noise_path_factor: f64,
+    /// How the noise spreads over neighbouring pixels: its path factor τ scales the
+    /// random part ([`crate::reconstruct::noise_shape`]).
+    pub noise_shape: NoiseShape,
 }
 
 /// The model's inputs as measured on this image, for the report.
@@ -91,7 +92,7 @@ pub struct UncertaintyBudget {
     pub pixel_u_rel: f64,
     /// How the noise spreads over neighbouring pixels (measured on the background, or
     /// independent pixels assumed where `measured_px` is 0).
-    pub noise_shape: crate::reconstruct::noise_shape::NoiseShape,
+    pub noise_shape: NoiseShape,
 }
 
 /// The slope perturbations whose solves give the propagated uncertainty.
@@ -123,24 +124,17 @@ pub fn theta_noise_deg(
     let t = theta_deg.data();
     let ok = |k: usize| live(t[k], label[k], dead_deg);
     // r² where the whole 3×3 neighbourhood is live, else NaN.
+    let value = |x: usize, y: usize| {
+        let q = y * nx + x;
+        ok(q).then(|| t[q])
+    };
     let r2: Vec<f64> = (0..nx * ny)
         .map(|k| {
             let (x, y) = (k % nx, k / nx);
             if x == 0 || y == 0 || x + 1 == nx || y + 1 == ny {
                 return f64::NAN;
             }
-            let mut s = 0.0;
-            for dy in 0..3 {
-                for dx in 0..3 {
-                    let q = (y + dy - 1) * nx + x + dx - 1;
-                    if !ok(q) {
-                        return f64::NAN;
-                    }
-                    s += t[q];
-                }
-            }
-            let r = t[k] - s / 9.0;
-            r * r
+            local_spread(value, x, y).map_or(f64::NAN, |r| r * r)
         })
         .collect();
     let mean = box_mean(&r2, nx, ny, NOISE_RADIUS_PX);
@@ -237,7 +231,7 @@ pub fn perturbations(
         }
         let sec2 = 1.0 + (t.to_radians() / 2.0).tan().powi(2);
         let g = sec2 * (noise_deg.data()[k] / 2.0).to_radians();
-        random.data_mut()[k] = add_slope(t, ds_um * g * g * p.noise_path_factor);
+        random.data_mut()[k] = add_slope(t, ds_um * g * g * p.noise_shape.path_factor);
         let u_sys = sec2 * (u_cal_deg(t) / 2.0).to_radians();
         systematic.data_mut()[k] = add_slope(t, u_sys);
     }
