@@ -39,10 +39,18 @@ pub struct CameraConfig {
     /// σ of the Gaussian that correlates the noise of neighbouring pixels, pixels
     /// (0: independent pixels; at most [`MAX_NOISE_CORRELATION_PX`]).
     pub noise_correlation_px: f64,
+    /// Point samples per pixel side: each pixel integrates the light over its area as
+    /// the mean of n × n samples (linear intensity, before noise), as a real sensor's
+    /// pixel does; 1: the pixel sees its centre's ray only. At most
+    /// [`MAX_PIXEL_SAMPLES`].
+    pub pixel_samples: usize,
 }
 
 /// The largest `noise_correlation_px` accepted.
 pub const MAX_NOISE_CORRELATION_PX: f64 = 8.0;
+
+/// The largest `pixel_samples` accepted (64 samples per pixel).
+pub const MAX_PIXEL_SAMPLES: usize = 8;
 
 impl Default for CameraConfig {
     fn default() -> Self {
@@ -54,6 +62,7 @@ impl Default for CameraConfig {
             noise: true,
             srgb: false,
             noise_correlation_px: 0.0,
+            pixel_samples: 1,
         }
     }
 }
@@ -93,7 +102,17 @@ impl CameraConfig {
             "noise_correlation_px",
             self.noise_correlation_px,
             (0.0..=MAX_NOISE_CORRELATION_PX).contains(&self.noise_correlation_px),
-        )
+        )?;
+        if !(1..=MAX_PIXEL_SAMPLES).contains(&self.pixel_samples) {
+            return Err(CameraError {
+                field: "pixel_samples",
+                msg: format!(
+                    "is {}; give 1 (point-sampled) to {MAX_PIXEL_SAMPLES}",
+                    self.pixel_samples
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Vignetting factor at normalised radius `r_rel` (0 centre, 1 corner).

@@ -3,8 +3,10 @@
 //! Each pixel's ray lands on the filter at `ρ = f·tanθ` (Eq. 1); the colour is the
 //! filter transmission averaged over the pinhole's blur spot there ([`crate::optics::spot`],
 //! exact to 1e-6 via [`ColourTable`]); rays with θ ≥ 90° or beyond the outer radius are
-//! blocked. The camera model ([`crate::optics::camera`]) then applies exposure, vignetting and
-//! noise. Rows render in parallel; the result does not depend on the thread count.
+//! blocked. A pixel sees its centre's ray, or integrates the light over its area as
+//! the mean of n × n samples' colours ([`Renderer::render_integrated`], the camera's
+//! `pixel_samples`). The camera model ([`crate::optics::camera`]) then applies
+//! exposure, vignetting and noise. Rows render in parallel; the result does not depend on the thread count.
 
 use crate::grid::Grid;
 use crate::hue::linear_to_srgb;
@@ -59,10 +61,20 @@ impl Renderer {
     /// Renders a θ field (radians; NaN renders black) to full-scale RGB in [0, 1]
     /// (sRGB-encoded when the camera says so), reproducibly from `seed`.
     pub fn render(&self, theta_rad: &Grid<f64>, seed: u64) -> Grid<[f32; 3]> {
+        self.render_integrated(theta_rad, 1, seed)
+    }
+
+    /// Renders a θ field sampled at `n` × `n` points per pixel
+    /// ([`crate::optics::scene::Scene::theta_sampled_rad`]: `n·width` × `n·height`
+    /// cells) to an image of `width` × `height` pixels, each the mean of its samples'
+    /// linear colours before the camera's exposure and noise (a pixel integrating
+    /// the light over its area). `n = 1` is [`Renderer::render`].
+    pub fn render_integrated(&self, theta_rad: &Grid<f64>, n: usize, seed: u64) -> Grid<[f32; 3]> {
         let cam = &self.camera;
-        let mut out = self.render_linear(theta_rad, seed, cam.noise);
+        let n = n.max(1);
+        let mut out = self.render_linear(theta_rad, n, seed, cam.noise);
         if cam.noise && cam.noise_correlation_px > 0.0 {
-            let clean = self.render_linear(theta_rad, seed, false);
+            let clean = self.render_linear(theta_rad, n, seed, false);
             let nx = out.nx();
             crate::optics::camera::correlate_noise(
                 clean.data(),
@@ -79,10 +91,34 @@ impl Renderer {
         out
     }
 
-    /// The linear full-scale image, with or without the camera's noise.
-    fn render_linear(&self, theta_rad: &Grid<f64>, seed: u64, noise: bool) -> Grid<[f32; 3]> {
-        let (nx, ny) = (theta_rad.nx(), theta_rad.ny());
-        let mut out = Grid::filled(nx, ny, theta_rad.pixel_um(), [0.0f32; 3]);
+    /// The mean noiseless colour of pixel `i` of a row from its `n` × `n` samples
+    /// (`rows`: the row's `n` sample rows, each `n·width` long).
+    fn pixel_colour(&self, rows: &[f64], n: usize, i: usize) -> [f32; 3] {
+        if n == 1 {
+            return self.transmitted(rows[i]);
+        }
+        let stride = rows.len() / n;
+        let mut sum = [0.0f64; 3];
+        for b in 0..n {
+            for &th in &rows[b * stride + n * i..b * stride + n * (i + 1)] {
+                let c = self.transmitted(th);
+                sum.iter_mut().zip(c).for_each(|(s, v)| *s += v as f64);
+            }
+        }
+        sum.map(|s| (s / (n * n) as f64) as f32)
+    }
+
+    /// The linear full-scale image, with or without the camera's noise, from `n` × `n`
+    /// samples per pixel.
+    fn render_linear(
+        &self,
+        theta_rad: &Grid<f64>,
+        n: usize,
+        seed: u64,
+        noise: bool,
+    ) -> Grid<[f32; 3]> {
+        let (nx, ny) = (theta_rad.nx() / n, theta_rad.ny() / n);
+        let mut out = Grid::filled(nx, ny, theta_rad.pixel_um() * n as f64, [0.0f32; 3]);
         let cx = (nx as f64 - 1.0) / 2.0;
         let cy = (ny as f64 - 1.0) / 2.0;
         let corner_sq = (cx * cx + cy * cy).max(1.0);
@@ -96,11 +132,11 @@ impl Renderer {
             .for_each(|(j, row)| {
                 let mut rng = CameraConfig::row_rng(seed, j);
                 let dy = j as f64 - cy;
-                let src = &theta_rad.data()[j * nx..(j + 1) * nx];
-                for (i, (px, &th)) in row.iter_mut().zip(src).enumerate() {
+                let src = &theta_rad.data()[j * n * n * nx..(j + 1) * n * n * nx];
+                for (i, px) in row.iter_mut().enumerate() {
                     let dx = i as f64 - cx;
                     let gain = cam.exposure * cam.vignette((dx * dx + dy * dy) / corner_sq);
-                    let c = self.transmitted(th);
+                    let c = self.pixel_colour(src, n, i);
                     for ch in 0..3 {
                         px[ch] = cam.expose(c[ch] as f64 * gain, &mut rng) as f32;
                     }
@@ -156,6 +192,33 @@ mod tests {
             Renderer::new(&sys, cam).render(&field, 1),
             "seeded: reproducible"
         );
+    }
+
+    /// A pixel integrating over n × n samples is their colours' mean: on a field that
+    /// is uniform per pixel it renders as the point-sampled image; a pixel whose left
+    /// half sees one ray and right half another reads the mean of their colours.
+    #[test]
+    fn an_integrating_pixel_is_the_mean_of_its_samples() {
+        let cam = CameraConfig {
+            noise: false,
+            vignetting: 0.0,
+            ..Default::default()
+        };
+        let r = Renderer::new(&SystemDefinition::default(), cam);
+        let (a, b) = (1.0f64.to_radians(), 4.0f64.to_radians());
+        let point = Grid::from_fn_par(3, 2, 4.7, |i, _| if i == 1 { b } else { a });
+        let fine = Grid::from_fn_par(12, 8, 4.7 / 4.0, |i, _| if i / 4 == 1 { b } else { a });
+        assert_eq!(
+            r.render_integrated(&fine, 4, 7).data(),
+            r.render(&point, 7).data()
+        );
+        let half = Grid::from_fn_par(4, 4, 4.7 / 4.0, |i, _| if i < 2 { a } else { b });
+        let px = r.render_integrated(&half, 4, 7).data()[0];
+        let (ca, cb) = (r.transmitted(a), r.transmitted(b));
+        for ch in 0..3 {
+            let want = 0.9 * (ca[ch] + cb[ch]) as f64 / 2.0;
+            assert!((px[ch] as f64 - want).abs() < 1e-6, "{px:?} vs {want}");
+        }
     }
 
     #[test]

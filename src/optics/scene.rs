@@ -274,6 +274,7 @@ impl Scene {
         if let Some(c) = &self.camera {
             c.validate()
                 .map_err(|e| invalid(format!("camera.{}", e.field), e.msg))?;
+            self.check_pixel_samples(c.pixel_samples)?;
         }
         for (k, f) in self.features.iter().enumerate() {
             let at = |name: &str| format!("features[{k}].{name}");
@@ -396,6 +397,53 @@ impl Scene {
             height_um: hg.map_par(|v| v[0]),
             theta_rad: hg.map_par(|v| theta_from_slope(v[1].hypot(v[2]))),
         })
+    }
+
+    /// Exact θ (radians) at `n` × `n` points of every pixel, centred in the pixel's
+    /// `n` × `n` sub-cells: a grid of `n·width` × `n·height` at `pixel/n`, whose cells
+    /// `(n·i + a, n·j + b)` lie in pixel `(i, j)`. `n = 1` is [`Scene::fields`]'s θ.
+    pub fn theta_sampled_rad(
+        &self,
+        default_pixel_um: f64,
+        n: usize,
+    ) -> Result<Grid<f64>, SceneError> {
+        self.check_pixel_samples(n)?;
+        let fine = Scene {
+            width_px: self.width_px * n,
+            height_px: self.height_px * n,
+            pixel_um: Some(self.pixel_um.unwrap_or(default_pixel_um) / n as f64),
+            ..self.clone()
+        };
+        Ok(fine.fields(default_pixel_um)?.theta_rad)
+    }
+
+    /// A pixel integrated over `n` × `n` points needs analytic features (a height-map
+    /// layer is known at its pixels only) and a sampled frame within the memory limit.
+    fn check_pixel_samples(&self, n: usize) -> Result<(), SceneError> {
+        if n <= 1 {
+            return Ok(());
+        }
+        if self
+            .features
+            .iter()
+            .any(|f| matches!(f, Feature::Tiff { .. }))
+        {
+            return Err(invalid(
+                "camera.pixel_samples".into(),
+                format!(
+                    "is {n}, but a height-map (tiff) layer is known at its own pixels only; \
+                     give 1 for a scene with a tiff layer"
+                ),
+            ));
+        }
+        let samples = (self.width_px * self.height_px).saturating_mul(n * n);
+        if samples > MAX_SCENE_PIXELS {
+            return Err(invalid(
+                "camera.pixel_samples".into(),
+                format!("gives {samples} samples, above the limit of {MAX_SCENE_PIXELS}"),
+            ));
+        }
+        Ok(())
     }
 
     /// Height (µm) and surface slope (∂h/∂x, ∂h/∂y) per pixel, with
@@ -696,6 +744,57 @@ mod tests {
         let e: Result<Scene, _> =
             serde_json::from_str(r#"{"width_px":4,"height_px":4,"features":[{"type":"blob"}]}"#);
         assert!(e.is_err());
+        // An integrating pixel needs analytic features and a sample count in range.
+        let with_samples = |n: usize, features: Vec<Feature>| Scene {
+            width_px: 8,
+            height_px: 8,
+            pixel_um: None,
+            seed: 1,
+            camera: Some(CameraConfig {
+                pixel_samples: n,
+                ..Default::default()
+            }),
+            features,
+        };
+        let tiff = Feature::Tiff {
+            path: "h.tiff".into(),
+            scale: 1.0,
+        };
+        for (n, f) in [(0, vec![]), (9, vec![]), (2, vec![tiff.clone()])] {
+            let e = with_samples(n, f).validate().unwrap_err().to_string();
+            assert!(e.contains("camera.pixel_samples"), "{e}");
+        }
+        with_samples(1, vec![tiff]).validate().unwrap();
+    }
+
+    /// θ sampled n × n per pixel puts the samples of pixel (i, j) in the cells
+    /// (n·i + a, n·j + b), centred on the pixel's centre: their mean is θ there to
+    /// second order, and n = 1 is the point-sampled θ.
+    #[test]
+    fn sampled_theta_is_centred_in_each_pixel() {
+        let s = Scene {
+            width_px: 9,
+            height_px: 7,
+            pixel_um: Some(20.0),
+            seed: 1,
+            camera: None,
+            features: vec![
+                Feature::Tilt {
+                    alpha_deg: 1.0,
+                    azimuth_deg: 0.0,
+                },
+                features()[1].clone(),
+            ],
+        };
+        let point = s.fields(4.7).unwrap().theta_rad;
+        assert_eq!(s.theta_sampled_rad(4.7, 1).unwrap().data(), point.data());
+        let fine = s.theta_sampled_rad(4.7, 3).unwrap();
+        assert_eq!(
+            (fine.nx(), fine.ny(), fine.pixel_um()),
+            (27, 21, 20.0 / 3.0)
+        );
+        assert_eq!(fine.get(3 * 4 + 1, 3 * 3 + 1), point.get(4, 3));
+        assert!((fine.get(3 + 1, 3 * 2 + 1) - point.get(1, 2)).abs() < 1e-12);
     }
 
     #[test]

@@ -120,7 +120,13 @@ impl SimulateConfig {
         }
         let seed = self.seed.unwrap_or(self.scene.seed);
         let renderer = Renderer::new(&self.system, camera.clone());
-        let image = renderer.render(&fields.theta_rad, seed);
+        let image = match camera.pixel_samples {
+            0 | 1 => renderer.render(&fields.theta_rad, seed),
+            n => {
+                let sampled = self.scene.theta_sampled_rad(self.system.pixel_um, n)?;
+                renderer.render_integrated(&sampled, n, seed)
+            }
+        };
         let (lo, _) = renderer.filter().informative_range_mm();
         Ok(Rendered {
             image,
