@@ -3,7 +3,8 @@
 //! shipped scene (and those of `calib-data/scenes/coverage/`: fine and coarse pixels,
 //! low bumps, droplets, beads, merged bumps, features cut by the frame, low Gaussians
 //! a few pixels across, flat-topped pads, a bump on a pad's flat top, the paper's
-//! surface through a camera that correlates its noise) is rendered by
+//! surface through a camera that correlates its noise, droplets through a camera
+//! whose pixels integrate over their area) is rendered by
 //! the real `simulate` binary five times, each with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
@@ -70,6 +71,7 @@ fn main() {
             ("coverage/pads", &[]),
             ("coverage/pad-with-bump", &[]),
             ("coverage/correlated-noise", &[]),
+            ("coverage/integrating-caps", &[]),
         ],
         &mut missed,
     );
@@ -86,6 +88,7 @@ fn main() {
             ("coverage/frame-cut", &[]),
             ("coverage/small-gauss", &[]),
             ("coverage/pads", &[]),
+            ("coverage/integrating-caps", &[]),
         ],
         &mut missed,
     );

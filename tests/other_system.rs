@@ -29,14 +29,29 @@ fn uncertainty_covers_the_truth_on_another_system() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let fit = calib.join("fit.json");
-    // The most pixels whose U may be unknown: none on the Gaussians; on the dome, its
-    // top above the ring of slopes over the range (18.5–19.2 % measured on 3 seeds).
+    // A 1° droplet through a camera whose pixels integrate over their area: on this
+    // system it gets no contact line, and its heights start at its rim pixels, which
+    // read as droplet for a small share of their area on it (90 % of its pixels
+    // within ±U while that place was left out of U).
+    let droplet = dir.path().join("integrating-droplet.json");
+    let scene = serde_json::json!({
+        "width_px": 400, "height_px": 400, "camera": { "pixel_samples": 4 },
+        "features": [{ "type": "cap", "contact_angle_deg": 1.0, "base_radius_um": 500.0 }]
+    });
+    std::fs::write(&droplet, scene.to_string()).unwrap();
+    // The most pixels whose U may be unknown: none on the Gaussians and the droplet;
+    // on the dome, its top above the ring of slopes over the range (18.5–19.2 %
+    // measured on 3 seeds).
     for (scene, unknown_max) in [
         ("coverage/fine-2um", 0.0),
         ("coverage/low-bumps", 0.0),
         ("convex-37um", 0.25),
+        ("integrating-droplet", 0.0),
     ] {
-        let file = root().join(format!("calib-data/scenes/{scene}.json"));
+        let file = match scene {
+            "integrating-droplet" => droplet.clone(),
+            _ => root().join(format!("calib-data/scenes/{scene}.json")),
+        };
         let (sim, rec) = (dir.path().join("s"), dir.path().join("r"));
         simulate(
             file.to_str().unwrap(),
@@ -99,6 +114,15 @@ fn uncertainty_covers_the_truth_on_another_system() {
                 (peak - t).abs() <= pu,
                 "{scene}: peak {peak} ± {pu} µm misses the true {t} µm"
             );
+            if scene == "integrating-droplet" {
+                // Its rim reads off the interior, which reads 1.02–1.03° on this
+                // system's calibration: the angle's U holds the two readings' range.
+                let (a, au) = (
+                    f["contact_angle_deg"].as_f64().unwrap(),
+                    f["contact_angle_u_deg"].as_f64().unwrap(),
+                );
+                assert!((a - 1.0).abs() <= au, "{scene}: angle {a} ± {au}° vs 1°");
+            }
         }
     }
 }

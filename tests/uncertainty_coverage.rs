@@ -191,6 +191,49 @@ fn expanded_uncertainty_covers_correlated_noise() {
     assert_covered(&cov);
 }
 
+/// Droplets of 1.8° and 2.9° through a camera whose pixels integrate the light over
+/// their area (4 × 4 samples per pixel): a pixel that the contact line crosses reads
+/// as droplet for a small share of its area on it, so the line is found about half a
+/// pixel outside the truth and every height inside is high by that × tan β. With the
+/// line's position known to a cell, 68.7 % of the pixels were within ±U and two of
+/// the three peaks missed theirs (3.908 ± 0.019 µm for the true 3.794); rims that
+/// read off the interior's model now give the line a pixel's width.
+#[test]
+fn expanded_uncertainty_covers_droplets_seen_by_integrating_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = serde_json::json!({
+        "width_px": 400, "height_px": 220,
+        "camera": { "pixel_samples": 4 },
+        "features": [
+            { "type": "cap", "contact_angle_deg": 1.8, "base_radius_um": 300.0,
+              "center_um": [-400.0, 0.0] },
+            { "type": "cap", "contact_angle_deg": 2.9, "base_radius_um": 150.0,
+              "center_um": [450.0, 0.0] }
+        ]
+    });
+    let scene_file = dir.path().join("integrating.json");
+    std::fs::write(&scene_file, scene.to_string()).unwrap();
+    let mut cov = Coverage::default();
+    for seed in ["11", "12"] {
+        let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, &[], &mut cov);
+        assert_peaks_covered(&summary, &truth, seed, true);
+        for f in summary["features"].as_array().unwrap() {
+            // The 1.8° droplet is on the left half of the frame.
+            let beta = if f["peak_px"][0].as_u64().unwrap() < 200 {
+                1.8
+            } else {
+                2.9
+            };
+            let (a, u) = (
+                f["contact_angle_deg"].as_f64().unwrap(),
+                f["contact_angle_u_deg"].as_f64().unwrap(),
+            );
+            assert!((a - beta).abs() <= u, "seed {seed}: {a} ± {u}° vs {beta}°");
+        }
+    }
+    assert_covered(&cov);
+}
+
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
 /// and checks the coverage (module doc).
 fn coverage_of(scene: &str, extra: &[&str]) {

@@ -62,6 +62,10 @@ pub struct ContactLineSummary {
     /// Mean dα/dd along the line, degrees per pixel inside: what an error of the
     /// line's position moves the angle by.
     pub angle_gradient_deg_per_px: f64,
+    /// Where the angle was read from further in because the rim pixels read off the
+    /// interior (not low), the angle fitted from the line itself, degrees: the
+    /// contact angle's U holds the difference (null otherwise).
+    pub angle_at_rim_deg: Option<f64>,
 }
 
 /// A feature's contact angle, how it was measured and its line if one was fitted.
@@ -105,6 +109,7 @@ pub fn contact_result(
             contact_angle_range_deg: [l.angle.min_deg, l.angle.max_deg],
             angle_from_px: l.angle.from_cells,
             angle_gradient_deg_per_px: l.angle.gradient_deg_per_cell,
+            angle_at_rim_deg: l.angle.at_rim_deg,
         }),
     }
 }

@@ -12,10 +12,12 @@ use crate::reconstruct::height::{FeatureSummary, Polarity};
 use crate::reconstruct::uncertainty::UncertaintyBudget;
 
 /// Each feature's U of its peak, volume (U summed over the footprint) and contact
-/// angle (the calibration's band `u_cal_deg` at θ = twice the
-/// angle, the rim's noise over √(n/τ) for the noise's path factor τ, the line
-/// position's uncertainty times the angle's gradient there, and for a rim mean the
-/// dead zone).
+/// angle, after adding its edge's position to every pixel's U (module docs of
+/// [`crate::reconstruct::uncertainty`]). The angle's U combines the calibration's
+/// band `u_cal_deg` at θ = twice the angle, the rim's noise over √(n/τ) for the
+/// noise's path factor τ, the line position's uncertainty times the angle's gradient
+/// there, and for a rim mean the dead zone; where the rim reads off the interior, the
+/// range to the angle read from the line itself is added to U.
 ///
 /// The peak's U is the peak pixel's, or more where another pixel's |h| + U reaches
 /// higher: the true summit may lie there (a flat top read as flat, whose highest
@@ -38,11 +40,18 @@ pub(crate) fn feature_uncertainty(
     // stands in for it. The angle, extrapolated to the line, moves with it too.
     let mut u_line = vec![0.0; n_labels];
     let mut u_line_angle = vec![0.0; n_labels];
+    // A steep rim with no line fitted (cut, touching, not star-shaped) starts its
+    // heights at its pixels, which lie anywhere within a pixel's half-diagonal of the
+    // edge for a pixel response that is not known.
+    let steep_deg = crate::reconstruct::contact::LINE_OVER_FLAT * b.dead_zone_theta_deg / 2.0;
     for f in features.iter() {
+        let tan_rim = f.contact_angle_deg.to_radians().tan();
         if let Some(line) = &f.contact_line {
             let u_pos_px = line_position_u_px(line, px_um);
-            u_line[f.label] = f.contact_angle_deg.to_radians().tan() * u_pos_px * px_um;
+            u_line[f.label] = tan_rim * u_pos_px * px_um;
             u_line_angle[f.label] = line.angle_gradient_deg_per_px.abs() * u_pos_px;
+        } else if f.contact_angle_deg >= steep_deg {
+            u_line[f.label] = tan_rim * PIXEL_RESPONSE_U_PX * px_um;
         }
     }
     // One pass over the frame for every feature.
@@ -99,22 +108,35 @@ pub(crate) fn feature_uncertainty(
             + dead * dead
             + line * line)
             .sqrt();
-        f.contact_angle_u_deg = Some(k * u_alpha);
+        // The two readings of an angle whose rim reads off its interior: a range.
+        let range = f
+            .contact_line
+            .as_ref()
+            .and_then(|l| l.angle_at_rim_deg)
+            .map_or(0.0, |a| (a - f.contact_angle_deg).abs());
+        f.contact_angle_u_deg = Some(k * u_alpha + range);
     }
 }
 
+/// Where a pixel that an edge crosses reads as inside depends on the share of its
+/// area inside and on the colours mixed: anywhere within its half-diagonal, a uniform
+/// ±1/√2 pixel, of standard uncertainty (1/√2)/√3 pixel.
+const PIXEL_RESPONSE_U_PX: f64 = std::f64::consts::FRAC_1_SQRT_2 / 1.732_050_807_568_877_2;
+
 /// The standard uncertainty of a contact line's position, pixels: the rim midpoints'
 /// scatter over the square root of the points per fitted coefficient; where the rim
-/// pixels read low (the angle read from further in) they mix the two sides of the
-/// line, and which of them the line crosses is known only to a pixel: a uniform
-/// ±½ pixel more (measured: a 1° droplet imaged by a camera that integrates over
-/// each pixel had its line 0.30 px outside the truth, its scatter term 0.045 px).
+/// pixels read off the interior (the angle read from further in) they mix the two
+/// sides of the line, and a pixel reads as inside for some share of its area on the
+/// droplet, which depends on the colours mixed: the line lies anywhere within the
+/// pixel's half-diagonal, a uniform ±1/√2 pixel more (measured on cameras that
+/// integrate over each pixel: 1.8° and 2.9° droplets had their lines 0.47 px outside
+/// the truth, a 1° one 0.22–0.30 px, while their scatter terms were 0.04 px).
 fn line_position_u_px(line: &crate::reconstruct::contact::ContactLineSummary, px_um: f64) -> f64 {
     let n_rim = (line.length_mm * 1e3 / px_um).max(1.0);
     let n_eff = (n_rim / (2 * line.order + 1) as f64).max(1.0);
     let scatter = line.rim_rms_px / n_eff.sqrt();
     let mixing = if line.angle_from_px > 0.0 {
-        0.5 / 3f64.sqrt()
+        PIXEL_RESPONSE_U_PX
     } else {
         0.0
     };

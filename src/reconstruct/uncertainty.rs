@@ -24,6 +24,12 @@
 //!   foot: [`crate::reconstruct::feet`] gives the correction (which the height stage
 //!   adds to the feature: GUM corrects known systematic effects) and its uncertainty.
 //! * *pixel size*: a relative uncertainty of the pixel size scales the heights.
+//! * *edge position* (per feature, `reconstruct::feature_u`): a feature solved from
+//!   its fitted contact line moves with the line, tan β times the line's position
+//!   uncertainty (the rim's scatter, and a pixel's half-diagonal where the rim pixels
+//!   read off the interior, as pixels that integrate over their area do); a steep rim
+//!   with no line starts its heights at its pixels, whose place on the edge is known
+//!   to that half-diagonal too.
 //!
 //! **Propagation.** The height is the integral of f = tan α along its characteristic
 //! back to the reference, and to first order a change δf of the slope changes it by

@@ -47,6 +47,17 @@ pub struct ContactAngle {
     /// The band's inner start, cells inside the line (0, or
     /// [`super::MIXED_FROM_CELLS`] where the rim cells read low).
     pub from_cells: f64,
+    /// Median of the rim cells' (up to a cell inside the line) α less the model's,
+    /// degrees, on a band starting inside (`from_cells` > 0); 0 otherwise. Rim cells
+    /// that see the surface point-wise read the model to the noise; pixels that mix
+    /// the two sides of the line read off it.
+    pub rim_residual_deg: f64,
+    /// RMS residual of the fitted cells, degrees.
+    pub rms_deg: f64,
+    /// Where this angle was read from further in because the rim cells read off the
+    /// interior's model (not low), the mean angle fitted from the line itself,
+    /// degrees: which of the two is right is not known.
+    pub at_rim_deg: Option<f64>,
 }
 
 /// `[1, cos φ, sin φ, …]` up to `order`, appended to `row`.
@@ -100,6 +111,18 @@ pub fn fit_contact_angle(
         .map(|(s, _)| *s)
         .collect();
     let c = least_squares(&kept, ka, kb)?;
+    let fitted = |phi: f64, d: f64| model(&c, phi, d, ka, kb);
+    let rms_deg = (kept
+        .iter()
+        .map(|&(phi, d, a)| (a - fitted(phi, d)).powi(2))
+        .sum::<f64>()
+        / kept.len() as f64)
+        .sqrt();
+    let rim_residual_deg = if from > 0.0 {
+        rim_median_residual(p, comp, curve, &fitted)
+    } else {
+        0.0
+    };
     let at = |phi: f64| model(&c, phi, 0.0, ka, kb);
     let w = curve.arc_weights(720);
     let (mut num, mut den, mut grad) = (0.0, 0.0, 0.0);
@@ -119,7 +142,38 @@ pub fn fit_contact_angle(
         cells: kept.len(),
         gradient_deg_per_cell: grad / den,
         from_cells: from,
+        rim_residual_deg,
+        rms_deg,
+        at_rim_deg: None,
     })
+}
+
+/// The median of `α − fitted(φ, d)` over the cells of `comp` within a cell inside
+/// `curve` (0 where none).
+fn rim_median_residual(
+    p: &Problem,
+    comp: &[usize],
+    curve: &PolarCurve,
+    fitted: &dyn Fn(f64, f64) -> f64,
+) -> f64 {
+    let nx = p.nx;
+    let mut res = Vec::new();
+    for &k in comp {
+        let (x, y) = ((k % nx) as f64, (k / nx) as f64);
+        let phi = curve.frame.polar(x, y).0;
+        if curve.radial_gap(x, y) * curve.radial_scale(phi) > 2.0 {
+            continue;
+        }
+        let d = curve.signed_distance(x, y);
+        if d > 0.0 && d <= 1.0 {
+            res.push(p.slope[k].atan().to_degrees() - fitted(phi, d));
+        }
+    }
+    if res.is_empty() {
+        return 0.0;
+    }
+    res.sort_by(f64::total_cmp);
+    res[res.len() / 2]
 }
 
 /// The model's row at (φ, d): A's basis, then B's times d.

@@ -16,7 +16,9 @@
 //!    on most of the rim ([`JUMP_SHARE`], [`JUMP_CELLS`]): a [`Rim::Sharp`] line. A rim
 //!    whose cells read under [`MIXED_RIM_SHARE`] of the slope the interior extrapolates
 //!    to the line (a θ field from central differences of sampled heights, an
-//!    area-averaged or blurred one, a camera that integrates over each pixel) has its
+//!    area-averaged or blurred one, a camera that integrates over each pixel), or
+//!    whose cells' median α is off the interior's model extrapolated to them by more
+//!    than the noise allows ([`MIXED_RIM_DEG`]), has its
 //!    contact angle from the cells further in ([`MIXED_FROM_CELLS`]); where it fails
 //!    the jump test it is [`Rim::Mixed`], and only its contact angle is taken. A
 //!    slope that falls to zero at the edge is left to the
@@ -82,8 +84,24 @@ pub const JUMP_MAJORITY: f64 = 0.75;
 pub const MIXED_FROM_CELLS: f64 = 2.5;
 
 /// A rim is mixed when its cells' mean slope is below this share of the slope the
-/// interior extrapolates to the line.
+/// interior extrapolates to the line …
 pub const MIXED_RIM_SHARE: f64 = 0.8;
+
+/// … and a sharp rim reads off the interior, its cells' response to the line not
+/// known to be point-wise, when the median of its cells' α less the interior's model
+/// extrapolated to them is off by more than this many degrees plus [`MIXED_RIM_RMS`]
+/// × the model's RMS residual. Measured on the simulator: rims of point-sampled
+/// droplets read the model to 0.1–0.3 × its RMS residual on the paper's system and
+/// to 1.2–1.8 × on the other, whose flat mid-ring hue bends the calibration; cameras
+/// whose pixels integrate the light over their area (`pixel_samples` 2–8) misread
+/// 1–2.9° droplets' rims by 11–55 × at 4.7 and 9.4 µm pixels, by 2.8 × on the other
+/// system, and by 1.3–1.6 × a 2.8° droplet at its sampling limit. A point-sampled rim
+/// read as mixed costs a wider U; a mixed one read as point-sampled, a U that
+/// misses (a 1° droplet on the other system: 56 % of its pixels within ±U).
+pub const MIXED_RIM_DEG: f64 = 0.002;
+
+/// See [`MIXED_RIM_DEG`].
+pub const MIXED_RIM_RMS: f64 = 1.0;
 
 /// How the rim cells read the slope at the line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -352,21 +370,32 @@ pub fn locate(p: &Problem, comp: &[usize]) -> Option<ContactLine> {
     // line, the angle comes from the cells further in, even where most of the rim
     // cells still see a jump (a camera that integrates over each pixel: a 1°
     // droplet's rim cells read it as 0.73°); the heights still start at the line.
-    let inner = angle::fit_contact_angle(p, comp, &curve, MIXED_FROM_CELLS).filter(|a| {
-        let at_line = a.mean_deg.to_radians().tan();
-        at_line >= JUMP_SHARE * f_max && rim_mean <= MIXED_RIM_SHARE * at_line
-    });
+    // The feature's uncertainty then gives the line's position a pixel's width.
+    let inner = angle::fit_contact_angle(p, comp, &curve, MIXED_FROM_CELLS)
+        .filter(|a| a.mean_deg.to_radians().tan() >= JUMP_SHARE * f_max);
+    let reads_low = inner.filter(|a| rim_mean <= MIXED_RIM_SHARE * a.mean_deg.to_radians().tan());
     let (rim, angle, fixed) = if jumps(p, &inside, &rim_cells, &curve, f_max) {
-        let angle = match inner {
-            Some(a) => a,
-            None => angle::fit_contact_angle(p, comp, &curve, 0.0)?,
+        // A sharp rim whose cells read off the interior's model (pixels that mix
+        // the two sides but still see most of the jump) also takes the angle from
+        // the cells further in.
+        let off_model =
+            inner.filter(|a| a.rim_residual_deg.abs() > MIXED_RIM_DEG + MIXED_RIM_RMS * a.rms_deg);
+        let angle = match (reads_low, off_model) {
+            (Some(a), _) => a,
+            // Off the model but not low: the cells further in or the rim itself may
+            // be the one misread (a calibration's bend at the rim's θ); both kept.
+            (None, Some(a)) => angle::ContactAngle {
+                at_rim_deg: angle::fit_contact_angle(p, comp, &curve, 0.0).map(|r| r.mean_deg),
+                ..a
+            },
+            (None, None) => angle::fit_contact_angle(p, comp, &curve, 0.0)?,
         };
         let fixed = band(p, &rim_cells, &inside)
             .into_iter()
             .map(|k| (k, s * band_height(p, &inside, &curve, k)))
             .collect();
         (Rim::Sharp, angle, fixed)
-    } else if let Some(angle) = inner {
+    } else if let Some(angle) = reads_low {
         (Rim::Mixed, angle, Vec::new())
     } else {
         return None;
