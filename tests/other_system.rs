@@ -29,10 +29,10 @@ fn uncertainty_covers_the_truth_on_another_system() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let fit = calib.join("fit.json");
-    // A 1° droplet through a camera whose pixels integrate over their area: on this
-    // system it gets no contact line, and its heights start at its rim pixels, which
-    // read as droplet for a small share of their area on it (90 % of its pixels
-    // within ±U while that place was left out of U).
+    // A 1° droplet through a camera whose pixels integrate over their area: its rim
+    // pixels read as droplet for a small share of their area on it, so its line lies
+    // half a pixel out, and their readings are off the interior's by 2.8 × the noise
+    // (56 % of its pixels within ±U while the line's place was its rim scatter).
     let droplet = dir.path().join("integrating-droplet.json");
     let scene = serde_json::json!({
         "width_px": 400, "height_px": 400, "camera": { "pixel_samples": 4 },
@@ -115,8 +115,9 @@ fn uncertainty_covers_the_truth_on_another_system() {
                 "{scene}: peak {peak} ± {pu} µm misses the true {t} µm"
             );
             if scene == "integrating-droplet" {
-                // Its rim reads off the interior, which reads 1.02–1.03° on this
-                // system's calibration: the angle's U holds the two readings' range.
+                // Its rim reads off the interior, which reads 1.03° on this system's
+                // calibration, the rim 1.055°: the angle's U holds the two readings'
+                // range.
                 let (a, au) = (
                     f["contact_angle_deg"].as_f64().unwrap(),
                     f["contact_angle_u_deg"].as_f64().unwrap(),

@@ -195,7 +195,7 @@ fn expanded_uncertainty_covers_correlated_noise() {
 /// their area (4 × 4 samples per pixel): a pixel that the contact line crosses reads
 /// as droplet for a small share of its area on it, so the line is found about half a
 /// pixel outside the truth and every height inside is high by that × tan β. With the
-/// line's position known to a cell, 68.7 % of the pixels were within ±U and two of
+/// line's position known to its rim scatter (0.04 px), 68.7 % of the pixels were within ±U and two of
 /// the three peaks missed theirs (3.908 ± 0.019 µm for the true 3.794); rims that
 /// read off the interior's model now give the line a pixel's width.
 #[test]

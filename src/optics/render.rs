@@ -72,6 +72,10 @@ impl Renderer {
     pub fn render_integrated(&self, theta_rad: &Grid<f64>, n: usize, seed: u64) -> Grid<[f32; 3]> {
         let cam = &self.camera;
         let n = n.max(1);
+        assert!(
+            theta_rad.nx().is_multiple_of(n) && theta_rad.ny().is_multiple_of(n),
+            "a field sampled {n} × {n} per pixel has a multiple of {n} cells per side"
+        );
         let mut out = self.render_linear(theta_rad, n, seed, cam.noise);
         if cam.noise && cam.noise_correlation_px > 0.0 {
             let clean = self.render_linear(theta_rad, n, seed, false);

@@ -420,7 +420,13 @@ impl Scene {
     /// A pixel integrated over `n` × `n` points needs analytic features (a height-map
     /// layer is known at its pixels only) and a sampled frame within the memory limit.
     fn check_pixel_samples(&self, n: usize) -> Result<(), SceneError> {
-        if n <= 1 {
+        if n == 0 {
+            return Err(invalid(
+                "camera.pixel_samples".into(),
+                "is 0; give 1 (point-sampled) or more",
+            ));
+        }
+        if n == 1 {
             return Ok(());
         }
         if self
@@ -436,7 +442,10 @@ impl Scene {
                 ),
             ));
         }
-        let samples = (self.width_px * self.height_px).saturating_mul(n * n);
+        let samples = self
+            .width_px
+            .saturating_mul(self.height_px)
+            .saturating_mul(n * n);
         if samples > MAX_SCENE_PIXELS {
             return Err(invalid(
                 "camera.pixel_samples".into(),

@@ -124,7 +124,10 @@ impl SimulateConfig {
             0 | 1 => renderer.render(&fields.theta_rad, seed),
             n => {
                 let sampled = self.scene.theta_sampled_rad(self.system.pixel_um, n)?;
-                renderer.render_integrated(&sampled, n, seed)
+                // The frame's own pixel size, not pixel/n·n.
+                renderer
+                    .render_integrated(&sampled, n, seed)
+                    .with_pixel_um(fields.theta_rad.pixel_um())
             }
         };
         let (lo, _) = renderer.filter().informative_range_mm();

@@ -56,8 +56,9 @@ pub struct ContactLineSummary {
     /// Smallest and largest contact angle along the line, degrees.
     pub contact_angle_range_deg: [f64; 2],
     /// Where the angle was read: from this many pixels inside the line (0; more
-    /// where the rim pixels read low: they mix the two sides of the line, as a camera
-    /// that integrates over each pixel sees it), extrapolated to the line.
+    /// where the rim pixels read low or off the interior's model: they mix the two
+    /// sides of the line, as a camera that integrates over each pixel sees it),
+    /// extrapolated to the line.
     pub angle_from_px: f64,
     /// Mean dα/dd along the line, degrees per pixel inside: what an error of the
     /// line's position moves the angle by.

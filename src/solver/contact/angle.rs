@@ -45,7 +45,7 @@ pub struct ContactAngle {
     /// error of the line's position moves the extrapolated angle by.
     pub gradient_deg_per_cell: f64,
     /// The band's inner start, cells inside the line (0, or
-    /// [`super::MIXED_FROM_CELLS`] where the rim cells read low).
+    /// [`super::MIXED_FROM_CELLS`] where the rim cells read low or off the model).
     pub from_cells: f64,
     /// Median of the rim cells' (up to a cell inside the line) α less the model's,
     /// degrees, on a band starting inside (`from_cells` > 0); 0 otherwise. Rim cells

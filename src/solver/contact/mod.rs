@@ -16,11 +16,13 @@
 //!    on most of the rim ([`JUMP_SHARE`], [`JUMP_CELLS`]): a [`Rim::Sharp`] line. A rim
 //!    whose cells read under [`MIXED_RIM_SHARE`] of the slope the interior extrapolates
 //!    to the line (a θ field from central differences of sampled heights, an
-//!    area-averaged or blurred one, a camera that integrates over each pixel), or
-//!    whose cells' median α is off the interior's model extrapolated to them by more
-//!    than the noise allows ([`MIXED_RIM_DEG`]), has its
+//!    area-averaged or blurred one, a camera that integrates over each pixel) has its
 //!    contact angle from the cells further in ([`MIXED_FROM_CELLS`]); where it fails
-//!    the jump test it is [`Rim::Mixed`], and only its contact angle is taken. A
+//!    the jump test it is [`Rim::Mixed`], and only its contact angle is taken. A sharp
+//!    rim whose cells' median α is off the interior's model extrapolated to them by
+//!    more than the noise allows ([`MIXED_RIM_DEG`]) also has its angle from further
+//!    in, and keeps the angle fitted from the line itself beside it
+//!    ([`angle::ContactAngle::at_rim_deg`]: which is right is not known). A
 //!    slope that falls to zero at the edge is left to the
 //!    solvers (and the defect correction's sub-cell edge,
 //!    [`super::correct::rim_values`]);

@@ -113,6 +113,43 @@ fn a_rim_that_reads_low_is_mixed() {
     );
 }
 
+/// Rim cells that read a little off the interior (pixels whose mixed colour still
+/// reads most of the jump) keep a sharp line with its heights, but the angle comes
+/// from further in, with the line's own reading beside it; exact rims read the model
+/// and keep the angle at the line.
+#[test]
+fn a_rim_off_the_interior_reads_its_angle_from_further_in() {
+    let mut c = cap(256, 2.5, &Footprint::circle([0.0, 0.0], 1000.0));
+    let exact = contact_lines(&c.problem());
+    assert_eq!(exact.len(), 1);
+    assert_eq!(
+        (exact[0].angle.from_cells, exact[0].angle.at_rim_deg),
+        (0.0, None)
+    );
+    assert!(exact[0].angle.rim_residual_deg == 0.0);
+    let n = c.n;
+    for k in 0..n * n {
+        let on_rim = c.cells[k] == Cell::Unknown
+            && nbrs4(k, n, n)
+                .into_iter()
+                .flatten()
+                .any(|q| c.cells[q] == Cell::Reference);
+        if on_rim {
+            // 0.05° low: a small share of the slope, far above an exact rim's residual.
+            c.slope[k] = (c.slope[k].atan() - 0.05f64.to_radians()).tan();
+        }
+    }
+    let lines = contact_lines(&c.problem());
+    assert_eq!(lines.len(), 1);
+    let l = &lines[0];
+    assert_eq!(l.rim, Rim::Sharp);
+    assert!(!l.fixed.is_empty());
+    assert_eq!(l.angle.from_cells, MIXED_FROM_CELLS);
+    assert!((l.angle.mean_deg - 2.5).abs() < 0.02, "{:?}", l.angle);
+    let at_rim = l.angle.at_rim_deg.expect("the line's own reading is kept");
+    assert!(at_rim < l.angle.mean_deg, "{:?}", l.angle);
+}
+
 /// Cells `(x, y) -> Some(slope)` inside, reference elsewhere, on an n×n grid.
 fn grid(n: usize, f: impl Fn(f64, f64) -> Option<f64>) -> (Vec<f64>, Vec<Cell>) {
     (0..n * n)
