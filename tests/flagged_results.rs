@@ -483,3 +483,54 @@ fn an_angle_field_without_an_exact_flat_names_the_flat_threshold() {
     assert!(e.contains("1.00e-4°") && e.contains("1.00e-6°"), "{e}");
     ok(&run(&["--flat-theta-deg", "0.001"]));
 }
+
+/// The paper's surface over-exposed (1.3 × full scale at the filter's brightest): half
+/// the frame clips and its angles are filled from their neighbours before solving.
+/// Its peak read 4.41 ± 0.51 µm for the true 9.72 µm, with 34 % of the pixels within
+/// ±U: the filled patches were solved as if measured. Heights that may rest on a
+/// patch of more than nine filled pixels now have no U, and the warning says so;
+/// the same surface at its normal exposure keeps its U everywhere.
+#[test]
+fn heights_resting_on_large_filled_patches_have_no_u() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut json: Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("calib-data/scenes/paper-trig-1deg.json")).unwrap(),
+    )
+    .unwrap();
+    for (exposure, name) in [(1.3, "over"), (0.9, "normal")] {
+        json["camera"] = serde_json::json!({ "exposure": exposure });
+        let sc = scene(dir.path(), &format!("{name}.json"), &json.to_string());
+        let sim = dir.path().join(format!("sim-{name}"));
+        simulate(&sc, &sim, &[]);
+        let out = dir.path().join(format!("out-{name}"));
+        let e = ok(&reconstruct_image(
+            &sim.join("image.png"),
+            &out,
+            &["--outputs", "height,uncertainty"],
+        ));
+        let s = summary(&out);
+        let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
+        let u = read_f32_tiff(&out.join("uncertainty.tiff")).unwrap();
+        let unknown = h
+            .data()
+            .iter()
+            .zip(u.data())
+            .filter(|(h, u)| h.is_finite() && u.is_nan())
+            .count();
+        let peak_u: Vec<&Value> = s["features"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| &f["peak_u_um"])
+            .collect();
+        if name == "over" {
+            assert!(e.contains("no known uncertainty"), "{e}");
+            assert!(unknown > 10_000, "{unknown} heights without a U");
+            assert!(peak_u.iter().all(|p| p.is_null()), "{peak_u:?}");
+        } else {
+            assert!(!e.contains("no known uncertainty"), "{e}");
+            assert_eq!(unknown, 0);
+            assert!(peak_u.iter().all(|p| p.is_number()), "{peak_u:?}");
+        }
+    }
+}

@@ -198,6 +198,63 @@ pub(crate) fn downstream_of_over_range(
     over.map_or_else(Vec::new, |over| downstream_of(over, &away, label, h_um))
 }
 
+/// A patch of a feature's pixels without a valid angle larger than this (pixels,
+/// 4-connected) is more than the fill from its neighbours can be trusted over: the
+/// heights that may rest on it have no known U. Smaller holes (a noise dropout, a
+/// speck of dust) are filled to second order on a smooth surface.
+pub const FILLED_PATCH_MAX_PX: usize = 9;
+
+/// The pixels of features (label > 0) whose angle is missing (NaN in `theta_deg`,
+/// not over the range: `over`) in 4-connected patches of more than
+/// [`FILLED_PATCH_MAX_PX`] pixels or making up their whole feature (the solve filled
+/// them from their neighbours: clipped or dark pixels, a glint), with the feature's
+/// pixels next to them: the
+/// patch's own heights are NaN in the map, its border's say where the paths through
+/// it start.
+pub(crate) fn large_filled_patches(
+    theta_deg: &Grid<f64>,
+    label: &[u32],
+    over: Option<&[bool]>,
+) -> Vec<bool> {
+    let (nx, ny) = (theta_deg.nx(), theta_deg.ny());
+    let missing =
+        |k: usize| label[k] > 0 && theta_deg.data()[k].is_nan() && !over.is_some_and(|o| o[k]);
+    // Pixels of each feature with a measured angle.
+    let mut measured = vec![0usize; label.iter().copied().max().unwrap_or(0) as usize + 1];
+    for (k, &l) in label.iter().enumerate() {
+        measured[l as usize] += usize::from(!missing(k));
+    }
+    let mut out = vec![false; nx * ny];
+    let mut seen = vec![false; nx * ny];
+    for s in 0..nx * ny {
+        if seen[s] || !missing(s) {
+            continue;
+        }
+        seen[s] = true;
+        let mut patch = vec![s];
+        let mut i = 0;
+        while i < patch.len() {
+            for q in crate::grid::neighbours4(patch[i], nx, ny) {
+                if !seen[q] && missing(q) {
+                    seen[q] = true;
+                    patch.push(q);
+                }
+            }
+            i += 1;
+        }
+        // A feature with no valid angle at all is no measurement, however small.
+        if patch.len() > FILLED_PATCH_MAX_PX || measured[label[s] as usize] == 0 {
+            for k in patch {
+                out[k] = true;
+                for q in crate::grid::neighbours4(k, nx, ny) {
+                    out[q] |= label[q] == label[k];
+                }
+            }
+        }
+    }
+    out
+}
+
 /// [`downstream_of_over_range`] with each label's (base µm, sign) in `away`.
 fn downstream_of(over: &[bool], away: &[(f64, f64)], label: &[u32], h_um: &Grid<f64>) -> Vec<bool> {
     let rise = |k: usize, l: u32| {
@@ -245,8 +302,17 @@ pub(crate) fn unknown_where_bounded(
     let nx = u_um.nx();
     let foot_unknown = |l: usize| feet.get(l).is_some_and(|f| f.u_um.is_nan());
     for f in features.iter_mut() {
-        let peak_u = u_um.data().get(f.peak_px[1] * nx + f.peak_px[0]);
-        if f.over_range_px > 0 || foot_unknown(f.label) || peak_u.is_some_and(|u| u.is_nan()) {
+        let k_peak = f.peak_px[1] * nx + f.peak_px[0];
+        let peak_u = u_um.data().get(k_peak);
+        // A feature with no height at all (every angle missing) has no peak to bound:
+        // its peak pixel is not its own or has none.
+        let no_peak = h_um.data().get(k_peak).is_none_or(|h| !h.is_finite())
+            || label.get(k_peak).is_none_or(|&l| l as usize != f.label);
+        if f.over_range_px > 0
+            || foot_unknown(f.label)
+            || peak_u.is_some_and(|u| u.is_nan())
+            || no_peak
+        {
             f.peak_u_um = None;
         }
         if f.over_range_px > 0 || unknown[f.label] {
@@ -269,6 +335,41 @@ mod tests {
         let b = downstream_of_over_range(Some(&over), &[], &label, &h);
         assert_eq!(b, [false, false, true, true, false, false]);
         assert!(downstream_of_over_range(None, &[], &label, &h).is_empty());
+    }
+
+    /// A patch of ten missing angles in a feature is large, one of nine is not, nor
+    /// are missing angles on the background or over the range.
+    #[test]
+    fn only_large_patches_of_missing_angles_count() {
+        let mut theta = Grid::filled(12, 4, 1.0, 1.0f64);
+        let mut label = vec![1u32; 48];
+        for k in 0..10 {
+            theta.data_mut()[k] = f64::NAN; // row 0, x 0–9: ten
+        }
+        for k in [24, 25, 26, 36, 37, 38, 27, 39, 40] {
+            theta.data_mut()[k] = f64::NAN; // nine, rows 2–3
+        }
+        let big = large_filled_patches(&theta, &label, None);
+        // The ten, and the row under them (x 0–9) and the pixel after them.
+        assert_eq!(big.iter().filter(|b| **b).count(), 21);
+        assert!(big[..11].iter().all(|b| *b) && big[12..22].iter().all(|b| *b));
+        label[..10].iter_mut().for_each(|l| *l = 0);
+        assert!(
+            !large_filled_patches(&theta, &label, None)
+                .iter()
+                .any(|b| *b)
+        );
+        // A one-pixel feature with no valid angle is all filled.
+        label[3] = 2;
+        assert!(large_filled_patches(&theta, &label, None)[3]);
+        label[..10].iter_mut().for_each(|l| *l = 1);
+        let over: Vec<bool> = (0..48).map(|k| k == 5).collect();
+        // The over-range pixel splits the row into five and four.
+        assert!(
+            !large_filled_patches(&theta, &label, Some(&over))
+                .iter()
+                .any(|b| *b)
+        );
     }
 
     /// A pit on a 5 µm mesa (label 2 stands on base 5 as a dent): its heights fall

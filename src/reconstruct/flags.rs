@@ -295,3 +295,30 @@ pub(crate) fn no_level_message(a: &AngleInput) -> String {
         a.input
     )
 }
+
+/// A warning per feature with pixels in or next to large patches without a valid
+/// angle ([`crate::reconstruct::feature_u::large_filled_patches`]), whose heights
+/// downstream have no known U.
+pub(crate) fn warn_filled(
+    features: &[FeatureSummary],
+    label: &[u32],
+    filled: &[bool],
+    warnings: &mut Vec<String>,
+) {
+    let mut n = vec![0usize; features.iter().map(|f| f.label + 1).max().unwrap_or(0)];
+    for (&l, _) in label.iter().zip(filled).filter(|(_, b)| **b) {
+        if let Some(c) = n.get_mut(l as usize) {
+            *c += 1;
+        }
+    }
+    for f in features {
+        let k = n.get(f.label).copied().unwrap_or(0);
+        if k > 0 {
+            warnings.push(format!(
+                "feature {}: {k} of its pixels lie in or next to patches of more than {} pixels without a valid angle (clipped, dark or blocked), filled from their neighbours: the heights that may rest on them have no known uncertainty (NaN in uncertainty.tiff, no U of the peak where it is among them); check the exposure",
+                f.label,
+                crate::reconstruct::feature_u::FILLED_PATCH_MAX_PX
+            ));
+        }
+    }
+}

@@ -9,10 +9,11 @@ use crate::io::outdir::OutDirError;
 use crate::optics::system::SystemDefinition;
 use crate::reconstruct::angles::{AngleInput, AngleOptions, AnglesError};
 use crate::reconstruct::feature_u::{
-    downstream_of_over_range, feature_uncertainty, unknown_where_aliased, unknown_where_bounded,
+    downstream_of_over_range, feature_uncertainty, large_filled_patches, unknown_where_aliased,
+    unknown_where_bounded,
 };
 use crate::reconstruct::flags::{
-    background_aliased, feature_flags, frame_warnings, no_level_message, over_range_px,
+    background_aliased, feature_flags, frame_warnings, no_level_message, over_range_px, warn_filled,
 };
 use crate::reconstruct::height::{
     FeatureSummary, HeightError, HeightParams, HeightResult, Pin, Polarity, heights,
@@ -331,12 +332,21 @@ impl ReconstructJob {
         }
         let (feet, noise_deg) = self.feet_stage(a, &r, warnings);
         let mut u = self.uncertainty_stage(a, solver, &r, &feet, noise_deg)?;
-        let bounded = downstream_of_over_range(
-            a.over_range.as_ref().map(|(m, _)| m.as_slice()),
-            &r.features,
-            &r.label,
-            &r.height_um,
-        );
+        let over = a.over_range.as_ref().map(|(m, _)| m.as_slice());
+        let mut bounded = downstream_of_over_range(over, &r.features, &r.label, &r.height_um);
+        // Heights that may rest on a large filled patch have no known U either.
+        let filled = large_filled_patches(&a.theta_deg, &r.label, over);
+        if filled.iter().any(|b| *b) {
+            let rest = downstream_of_over_range(Some(&filled), &r.features, &r.label, &r.height_um);
+            bounded.resize(rest.len(), false);
+            // The patches themselves too (their heights are NaN in the map).
+            bounded
+                .iter_mut()
+                .zip(rest)
+                .zip(&filled)
+                .for_each(|((b, r), f)| *b |= r || *f);
+            warn_filled(&r.features, &r.label, &filled, warnings);
+        }
         let mut features = r.features;
         let mut h = r.height_um;
         crate::reconstruct::stack::apply_feet(&mut features, &r.label, &feet, &mut h);

@@ -58,7 +58,11 @@
 //! Heights resting on slopes over the range are lower bounds by an unknown amount: U
 //! is NaN there (along a characteristic the height away from the feature's base only
 //! grows, so: the feature's pixels at or above the lowest of its over-range pixels),
-//! and such a feature has no U of its peak or volume.
+//! and such a feature has no U of its peak or volume. So are heights that may rest on
+//! a patch of more than [`crate::reconstruct::feature_u::FILLED_PATCH_MAX_PX`] pixels
+//! without a valid angle (clipped, dark), which the solve fills from its neighbours:
+//! the feature's pixels at or above the lowest of the patch's border (an
+//! over-exposed paper surface read 4.41 ± 0.51 µm for 9.72 µm that way).
 
 use crate::grid::Grid;
 use crate::reconstruct::noise_shape::{NoiseShape, local_spread};
