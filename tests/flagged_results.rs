@@ -35,6 +35,34 @@ fn diff(a: &Path, b: &Path) -> f64 {
     max / peak
 }
 
+/// Renders the scene `json` as `name` in `dir` and reconstructs it (heights and U):
+/// the warnings, the summary, the heights and their U.
+fn render_and_solve(
+    dir: &Path,
+    name: &str,
+    json: &str,
+) -> (
+    String,
+    Value,
+    oneshot_brdf::grid::Grid<f32>,
+    oneshot_brdf::grid::Grid<f32>,
+) {
+    let sim = dir.join(format!("sim-{name}"));
+    simulate(&scene(dir, &format!("{name}.json"), json), &sim, &[]);
+    let out = dir.join(format!("out-{name}"));
+    let e = ok(&reconstruct_image(
+        &sim.join("image.png"),
+        &out,
+        &["--outputs", "height,uncertainty"],
+    ));
+    (
+        e,
+        summary(&out),
+        read_f32_tiff(&out.join("height.tiff")).unwrap(),
+        read_f32_tiff(&out.join("uncertainty.tiff")).unwrap(),
+    )
+}
+
 fn ok(o: &std::process::Output) -> String {
     let e = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(o.status.success(), "{e}");
@@ -142,22 +170,8 @@ fn a_hue_that_turns_too_fast_to_unwrap_is_flagged() {
         let json = format!(
             r#"{{"width_px": 240, "height_px": 240, "seed": 5, "features": [{{"type": "gaussian", "height_um": {height_um}, "sigma_um": {sigma_um}, "center_um": [0.0, 0.0]}}]}}"#
         );
-        let sim = dir.path().join(format!("sim-{name}"));
-        simulate(
-            &scene(dir.path(), &format!("{name}.json"), &json),
-            &sim,
-            &[],
-        );
-        let out = dir.path().join(format!("out-{name}"));
-        let e = ok(&reconstruct_image(
-            &sim.join("image.png"),
-            &out,
-            &["--outputs", "height,uncertainty"],
-        ));
-        let s = summary(&out);
+        let (e, s, h, u) = render_and_solve(dir.path(), name, &json);
         let f = &s["features"][0];
-        let u = read_f32_tiff(&out.join("uncertainty.tiff")).unwrap();
-        let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
         let on_feature = |k: usize| h.data()[k].is_finite() && h.data()[k].abs() > 0.5;
         let u_known = (0..u.data().len())
             .filter(|&k| on_feature(k) && u.data()[k].is_finite())
@@ -179,8 +193,10 @@ fn a_hue_that_turns_too_fast_to_unwrap_is_flagged() {
             assert_eq!(s["status"], "warning");
         } else {
             // The control is right within its U.
-            let truth: Value =
-                serde_json::from_slice(&std::fs::read(sim.join("truth.json")).unwrap()).unwrap();
+            let truth: Value = serde_json::from_slice(
+                &std::fs::read(dir.path().join(format!("sim-{name}/truth.json"))).unwrap(),
+            )
+            .unwrap();
             let t = truth["report"]["max_abs_height_um"].as_f64().unwrap();
             let (p, pu) = (
                 f["peak_height_um"].as_f64().unwrap(),
@@ -499,18 +515,7 @@ fn heights_resting_on_large_filled_patches_have_no_u() {
     .unwrap();
     for (exposure, name) in [(1.3, "over"), (0.9, "normal")] {
         json["camera"] = serde_json::json!({ "exposure": exposure });
-        let sc = scene(dir.path(), &format!("{name}.json"), &json.to_string());
-        let sim = dir.path().join(format!("sim-{name}"));
-        simulate(&sc, &sim, &[]);
-        let out = dir.path().join(format!("out-{name}"));
-        let e = ok(&reconstruct_image(
-            &sim.join("image.png"),
-            &out,
-            &["--outputs", "height,uncertainty"],
-        ));
-        let s = summary(&out);
-        let h = read_f32_tiff(&out.join("height.tiff")).unwrap();
-        let u = read_f32_tiff(&out.join("uncertainty.tiff")).unwrap();
+        let (e, s, h, u) = render_and_solve(dir.path(), name, &json.to_string());
         let unknown = h
             .data()
             .iter()
