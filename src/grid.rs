@@ -4,6 +4,10 @@
 //! downwards) with the physical sample spacing `pixel_um` attached, so a field never loses
 //! its scale. Physical coordinates are centred: sample `(i, j)` sits at
 //! `x_um = (i − (nx−1)/2)·pixel_um`, `y_um = (j − (ny−1)/2)·pixel_um`.
+//!
+//! Also the one separable convolution of an RGB field ([`convolve_separable`], by a
+//! [`gaussian_kernel`] or any odd kernel): the simulator's lens blur and correlated
+//! noise, and the reconstruction's reading of the lens's blur.
 
 use rayon::prelude::*;
 
@@ -149,6 +153,51 @@ pub fn neighbours8(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize
             (xx >= 0 && yy >= 0 && xx < nx as isize && yy < ny as isize)
                 .then(|| yy as usize * nx + xx as usize)
         })
+}
+
+/// The unit-sum Gaussian kernel of σ `sigma_px` (radius ⌈3σ⌉ taps each side): a blur
+/// that keeps the mean.
+pub fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
+    let r = (3.0 * sigma_px).ceil() as i64;
+    let w: Vec<f64> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma_px * sigma_px)).exp())
+        .collect();
+    let sum = w.iter().sum::<f64>();
+    w.iter().map(|v| (v / sum) as f32).collect()
+}
+
+/// An RGB field `src` (rows of `nx` pixels) convolved by the odd-length kernel `w`
+/// along rows and then columns, the frame's edges mirrored.
+pub fn convolve_separable(src: &[[f32; 3]], nx: usize, w: &[f32]) -> Vec<[f32; 3]> {
+    let ny = src.len() / nx.max(1);
+    let r = (w.len() / 2) as i64;
+    let mirror = |i: i64, n: usize| {
+        let n = n as i64;
+        let i = i.rem_euclid(2 * n);
+        (if i < n { i } else { 2 * n - 1 - i }) as usize
+    };
+    let pass = |src: &[[f32; 3]], along_rows: bool| -> Vec<[f32; 3]> {
+        (0..nx * ny)
+            .into_par_iter()
+            .map(|k| {
+                let (x, y) = ((k % nx) as i64, (k / nx) as i64);
+                let mut acc = [0.0f32; 3];
+                for (i, &wi) in w.iter().enumerate() {
+                    let d = i as i64 - r;
+                    let q = if along_rows {
+                        (y as usize) * nx + mirror(x + d, nx)
+                    } else {
+                        mirror(y + d, ny) * nx + x as usize
+                    };
+                    for ch in 0..3 {
+                        acc[ch] += wi * src[q][ch];
+                    }
+                }
+                acc
+            })
+            .collect()
+    };
+    pass(&pass(src, true), false)
 }
 
 #[cfg(test)]

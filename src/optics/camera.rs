@@ -17,7 +17,6 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson, StandardNormal};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Camera settings; `Default` is the toolkit's reference camera.
@@ -44,10 +43,17 @@ pub struct CameraConfig {
     /// pixel does; 1: the pixel sees its centre's ray only. At most
     /// [`MAX_PIXEL_SAMPLES`].
     pub pixel_samples: usize,
+    /// σ of the lens's Gaussian point-spread function at the sensor, pixels: the
+    /// light of neighbouring pixels mixes before the noise (0: a perfect lens; at
+    /// most [`MAX_BLUR_PX`]).
+    pub blur_px: f64,
 }
 
 /// The largest `noise_correlation_px` accepted.
 pub const MAX_NOISE_CORRELATION_PX: f64 = 8.0;
+
+/// The largest `blur_px` accepted.
+pub const MAX_BLUR_PX: f64 = 8.0;
 
 /// The largest `pixel_samples` accepted (64 samples per pixel).
 pub const MAX_PIXEL_SAMPLES: usize = 8;
@@ -63,6 +69,7 @@ impl Default for CameraConfig {
             srgb: false,
             noise_correlation_px: 0.0,
             pixel_samples: 1,
+            blur_px: 0.0,
         }
     }
 }
@@ -102,6 +109,11 @@ impl CameraConfig {
             "noise_correlation_px",
             self.noise_correlation_px,
             (0.0..=MAX_NOISE_CORRELATION_PX).contains(&self.noise_correlation_px),
+        )?;
+        check(
+            "blur_px",
+            self.blur_px,
+            (0.0..=MAX_BLUR_PX).contains(&self.blur_px),
         )?;
         if !(1..=MAX_PIXEL_SAMPLES).contains(&self.pixel_samples) {
             return Err(CameraError {
@@ -164,46 +176,27 @@ fn unit_energy_kernel(sigma_px: f64) -> Vec<f32> {
 /// full scale, channel by channel) correlated over neighbouring pixels by a Gaussian
 /// of σ `sigma_px` that keeps each pixel's variance; the frame's edges are mirrored.
 pub fn correlate_noise(clean: &[[f32; 3]], noisy: &mut [[f32; 3]], nx: usize, sigma_px: f64) {
-    let ny = clean.len() / nx.max(1);
-    let w = unit_energy_kernel(sigma_px);
-    let r = (w.len() / 2) as i64;
-    let mirror = |i: i64, n: usize| {
-        let n = n as i64;
-        let i = i.rem_euclid(2 * n);
-        (if i < n { i } else { 2 * n - 1 - i }) as usize
-    };
     let noise: Vec<[f32; 3]> = clean
         .iter()
         .zip(noisy.iter())
         .map(|(c, v)| [0, 1, 2].map(|ch| v[ch] - c[ch]))
         .collect();
-    let pass = |src: &[[f32; 3]], along_rows: bool| -> Vec<[f32; 3]> {
-        (0..nx * ny)
-            .into_par_iter()
-            .map(|k| {
-                let (x, y) = ((k % nx) as i64, (k / nx) as i64);
-                let mut acc = [0.0f32; 3];
-                for (i, &wi) in w.iter().enumerate() {
-                    let d = i as i64 - r;
-                    let q = if along_rows {
-                        (y as usize) * nx + mirror(x + d, nx)
-                    } else {
-                        mirror(y + d, ny) * nx + x as usize
-                    };
-                    for ch in 0..3 {
-                        acc[ch] += wi * src[q][ch];
-                    }
-                }
-                acc
-            })
-            .collect()
-    };
-    let blurred = pass(&pass(&noise, true), false);
+    let blurred = crate::grid::convolve_separable(&noise, nx, &unit_energy_kernel(sigma_px));
     for ((v, c), b) in noisy.iter_mut().zip(clean).zip(&blurred) {
         for ch in 0..3 {
             v[ch] = (c[ch] + b[ch]).clamp(0.0, 1.0);
         }
     }
+}
+
+/// The light of a noiseless full-scale frame (rows of `nx` pixels) spread by a
+/// Gaussian point-spread function of σ `sigma_px` at the sensor (the lens's
+/// diffraction and defocus), edges mirrored: each pixel mixes its neighbours'
+/// colours in linear intensity.
+pub fn blur_light(clean: &mut [[f32; 3]], nx: usize, sigma_px: f64) {
+    let blurred =
+        crate::grid::convolve_separable(clean, nx, &crate::grid::gaussian_kernel(sigma_px));
+    clean.copy_from_slice(&blurred);
 }
 
 #[cfg(test)]
@@ -254,6 +247,34 @@ mod tests {
         let rho = var(&noisy, 1) / after;
         assert!((rho - 0.895).abs() < 0.05, "{rho}");
         assert!(unit_energy_kernel(1.5).iter().map(|w| w * w).sum::<f32>() - 1.0 < 1e-5);
+    }
+
+    #[test]
+    fn the_lens_blur_keeps_the_light_and_spreads_an_edge() {
+        let nx = 40;
+        let mut frame: Vec<[f32; 3]> = (0..nx * 10)
+            .map(|k| {
+                if k % nx < 20 {
+                    [0.8, 0.1, 0.1]
+                } else {
+                    [0.1, 0.1, 0.8]
+                }
+            })
+            .collect();
+        let total = |f: &[[f32; 3]]| f.iter().map(|p| p[0] as f64).sum::<f64>();
+        let before = total(&frame);
+        blur_light(&mut frame, nx, 1.0);
+        assert!((total(&frame) - before).abs() < 1e-3 * before, "light kept");
+        // The edge between columns 19 and 20 is spread over a few pixels, evenly.
+        let (a, b) = (frame[19][0], frame[20][0]);
+        assert!(
+            (a + b - 0.9).abs() < 1e-5 && (0.5..0.7).contains(&a),
+            "{a} {b}"
+        );
+        assert!(
+            (frame[15][0] - 0.8).abs() < 1e-3,
+            "far from the edge: unchanged"
+        );
     }
 
     #[test]

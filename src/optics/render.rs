@@ -6,7 +6,8 @@
 //! blocked. A pixel sees its centre's ray, or integrates the light over its area as
 //! the mean of n × n samples' colours ([`Renderer::render_integrated`], the camera's
 //! `pixel_samples`). The camera model ([`crate::optics::camera`]) then applies
-//! exposure, vignetting and noise. Rows render in parallel; the result does not depend on the thread count.
+//! exposure, vignetting, the lens's blur at the sensor (`blur_px`) and noise. Rows
+//! render in parallel; the result does not depend on the thread count.
 
 use crate::grid::Grid;
 use crate::hue::linear_to_srgb;
@@ -76,10 +77,20 @@ impl Renderer {
             theta_rad.nx().is_multiple_of(n) && theta_rad.ny().is_multiple_of(n),
             "a field sampled {n} × {n} per pixel has a multiple of {n} cells per side"
         );
-        let mut out = self.render_linear(theta_rad, n, seed, cam.noise);
+        let mut out = if cam.blur_px > 0.0 {
+            let mut clean = self.render_linear(theta_rad, n, seed, false);
+            let nx = clean.nx();
+            crate::optics::camera::blur_light(clean.data_mut(), nx, cam.blur_px);
+            self.add_noise(clean, seed)
+        } else {
+            self.render_linear(theta_rad, n, seed, cam.noise)
+        };
         if cam.noise && cam.noise_correlation_px > 0.0 {
-            let clean = self.render_linear(theta_rad, n, seed, false);
+            let mut clean = self.render_linear(theta_rad, n, seed, false);
             let nx = out.nx();
+            if cam.blur_px > 0.0 {
+                crate::optics::camera::blur_light(clean.data_mut(), nx, cam.blur_px);
+            }
             crate::optics::camera::correlate_noise(
                 clean.data(),
                 out.data_mut(),
@@ -92,6 +103,30 @@ impl Renderer {
                 .par_iter_mut()
                 .for_each(|px| *px = px.map(|v| linear_to_srgb(v as f64) as f32));
         }
+        out
+    }
+
+    /// The camera's shot and read noise drawn on a noiseless full-scale frame, from
+    /// the same per-row streams as an unblurred render (a copy when the camera has
+    /// no noise).
+    fn add_noise(&self, clean: Grid<[f32; 3]>, seed: u64) -> Grid<[f32; 3]> {
+        let cam = &self.camera;
+        let mut out = clean;
+        if !cam.noise {
+            return out;
+        }
+        let nx = out.nx();
+        out.data_mut()
+            .par_chunks_mut(nx.max(1))
+            .enumerate()
+            .for_each(|(j, row)| {
+                let mut rng = CameraConfig::row_rng(seed, j);
+                for px in row.iter_mut() {
+                    for v in px.iter_mut() {
+                        *v = cam.expose(*v as f64, &mut rng) as f32;
+                    }
+                }
+            });
         out
     }
 
