@@ -284,6 +284,10 @@ pub fn fit_sweep(rows: &[SweepRow], ctx: &FitContext) -> Result<FitOutcome, FitE
             date: ctx.date.clone(),
             tool: format!("oneshot-brdf {}", env!("CARGO_PKG_VERSION")),
         },
+        colour_locus: {
+            let order: Vec<(usize, f64)> = pts.iter().map(|(k, c)| (*k, c.theta_deg)).collect();
+            crate::calib::locus::ColourLocus::from_sweep(rows, &order, &uw.u_deg)
+        },
     };
 
     fit.residuals.band = crate::calib::band::curve_band(&out, fitted.block);

@@ -1,10 +1,10 @@
-//! `fit.json`, the calibration consumed by `reconstruct`: schema version 3 (versions 1
-//! and 2 still read), and the
+//! `fit.json`, the calibration consumed by `reconstruct`: schema version 4 (versions 1
+//! to 3 still read: they have no colour locus), and the
 //! runtime [`Calibration`] built from it (a dense look-up table for speed).
 //!
 //! Schema (all angles in degrees):
 //! ```text
-//! format            "oneshot-brdf-fit"           version  3
+//! format            "oneshot-brdf-fit"           version  4
 //! hue               {definition, origin_deg, direction: "decreasing", wrap_period_deg: 360}
 //! curve             {kind: "pchip-fritsch-carlson", u_deg[], theta_deg[], sigma_theta_deg[]}
 //!                   θ (reflected-ray angle) against the hue descent u = origin − unwrapped hue;
@@ -23,6 +23,9 @@
 //! system            the system definition the sweep was measured with
 //! camera            camera settings (free-form JSON)
 //! provenance        {sweep_sha256, stage, date, tool}
+//! colour_locus      {theta_deg[], u_deg[], saturation[], brightness_rel[]}: the colour
+//!                   of each sweep angle ([`crate::calib::locus`], version 4; optional:
+//!                   without it `reconstruct` cannot read the lens's blur)
 //! ```
 
 use crate::calib::pchip::MonotoneCubic;
@@ -33,7 +36,7 @@ use std::path::Path;
 /// The format tag.
 pub const FIT_FORMAT: &str = "oneshot-brdf-fit";
 /// The schema version this build reads and writes.
-pub const FIT_VERSION: u32 = 3;
+pub const FIT_VERSION: u32 = 4;
 
 /// The oldest schema version this build still reads (version 1 has no uncertainty
 /// band; it reads as the global held-out RMS; version 2's band is the held-out RMS per
@@ -271,6 +274,9 @@ pub struct FitFile {
     pub camera: serde_json::Value,
     /// Provenance.
     pub provenance: Provenance,
+    /// The colour of each sweep angle (schema 4; None in older files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub colour_locus: Option<crate::calib::locus::ColourLocus>,
 }
 
 /// Why a fit file is unusable.
@@ -408,6 +414,9 @@ impl FitFile {
         self.system
             .validate()
             .map_err(|e| ("system".into(), e.to_string()))?;
+        if let Some(l) = &self.colour_locus {
+            l.check().map_err(|e| ("colour_locus".into(), e))?;
+        }
         Ok(())
     }
 
@@ -548,6 +557,7 @@ mod tests {
                 date: String::new(),
                 tool: String::new(),
             },
+            colour_locus: None,
         }
     }
 
@@ -638,9 +648,9 @@ mod tests {
     #[test]
     fn unknown_versions_and_non_monotone_tables_are_refused() {
         let mut v = serde_json::to_value(sample()).unwrap();
-        v["version"] = 4.into();
+        v["version"] = 5.into();
         let e = load_text(&v.to_string()).unwrap_err().to_string();
-        assert!(e.contains("schema version 4"), "{e}");
+        assert!(e.contains("schema version 5"), "{e}");
         let mut f = sample();
         f.curve.theta_deg[2] = 0.15;
         let e = load_text(&serde_json::to_string(&f).unwrap())

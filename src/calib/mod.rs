@@ -9,7 +9,8 @@
 //! * [`sweep`] – the sweep and its crash-safe `sweep.csv`.
 //! * [`unwrap`] – unwrapping the hue along the sweep, dead zone and valid range.
 //! * [`isotonic`], [`whittaker`], [`pchip`] – the monotone fit's building blocks.
-//! * [`fit`] – from a sweep to the fit; [`fitfile`] – the versioned `fit.json`.
+//! * [`fit`] – from a sweep to the fit; [`fitfile`] – the versioned `fit.json`;
+//!   [`locus`] – the colour of each sweep angle, stored in it.
 //! * [`band`] – the fit's uncertainty band u_cal(θ) and the repeatability.
 //! * [`plot`] – SVG plot of hue against θ with the fit and residuals.
 
@@ -22,6 +23,7 @@ mod interrupt_tests;
 pub mod isotonic;
 pub mod job;
 pub mod level;
+pub mod locus;
 pub mod pchip;
 pub mod plot;
 pub mod rig;
