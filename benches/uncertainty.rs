@@ -4,7 +4,8 @@
 //! low bumps, droplets, beads, merged bumps, features cut by the frame, low Gaussians
 //! a few pixels across, flat-topped pads, a bump on a pad's flat top, the paper's
 //! surface through a camera that correlates its noise, droplets through a camera
-//! whose pixels integrate over their area) is rendered by
+//! whose pixels integrate over their area, merged bumps and a droplet through a lens
+//! that blurs the image by σ = 1 px) is rendered by
 //! the real `simulate` binary five times, each with its
 //! own noise seed and exposure ([`EXPOSURES`]), and reconstructed by the real
 //! `reconstruct` with a calibration of its own (an independent simulated sweep,
@@ -72,6 +73,7 @@ fn main() {
             ("coverage/pad-with-bump", &[]),
             ("coverage/correlated-noise", &[]),
             ("coverage/integrating-caps", &[]),
+            ("coverage/lens-blur", &[]),
         ],
         &mut missed,
     );
@@ -89,6 +91,7 @@ fn main() {
             ("coverage/small-gauss", &[]),
             ("coverage/pads", &[]),
             ("coverage/integrating-caps", &[]),
+            ("coverage/lens-blur", &[]),
         ],
         &mut missed,
     );

@@ -3,7 +3,8 @@
 //! --bench uncertainty` in BENCHMARKS.md): renders of the inspection scene (Gaussian
 //! bump and dent, bead, droplet), of the paper's surface (Eq. 8, a linear foot) and
 //! of four coverage scenes (bumps cut by the frame, low Gaussians a few pixels
-//! across, flat-topped pads, a bump on a pad) with different noise seeds, reconstructed by the real binaries; the true height
+//! across, flat-topped pads, a bump on a pad) and of images a lens blurs, with
+//! different noise seeds, reconstructed by the real binaries; the true height
 //! must lie within ±U at every feature peak and on at least 92 % of the valid feature
 //! pixels, U must not be vacuous (median U ≤ 3 × the median error), and the foot
 //! correction must bring every peak within 0.3 % of the truth.
@@ -171,13 +172,10 @@ fn a_bump_on_a_pad_moves_with_the_pads_foot() {
 #[test]
 fn expanded_uncertainty_covers_correlated_noise() {
     let dir = tempfile::tempdir().unwrap();
-    let mut scene: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("calib-data/scenes/paper-trig-1deg.json")).unwrap(),
-    )
-    .unwrap();
-    scene["camera"] = serde_json::json!({ "noise_correlation_px": 2.0 });
-    let scene_file = dir.path().join("correlated.json");
-    std::fs::write(&scene_file, scene.to_string()).unwrap();
+    let scene_file = papers_surface_through(
+        dir.path(),
+        serde_json::json!({ "noise_correlation_px": 2.0 }),
+    );
     let mut cov = Coverage::default();
     for seed in ["11", "12", "13"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, &[], &mut cov);
@@ -234,6 +232,49 @@ fn expanded_uncertainty_covers_droplets_seen_by_integrating_pixels() {
     assert_covered(&cov);
 }
 
+/// The paper's surface through a lens that blurs the image by σ = 1 px at the sensor
+/// (`camera.blur_px`): each pixel mixes its neighbours' colours, the hue reads a
+/// blurred θ, and 36 % of the pixels were within ±U, with no word. The blur is now
+/// read from the colours' saturation, said, and the change a second blur gives is in
+/// U. Droplets through the same lens read their contact lines outward by a few σ:
+/// they have no U then (a 1.8° droplet's peak read 4.93 ± 0.12 µm for the true
+/// 4.69).
+#[test]
+fn expanded_uncertainty_covers_images_a_lens_blurs() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene_file = papers_surface_through(dir.path(), serde_json::json!({ "blur_px": 1.0 }));
+    let mut cov = Coverage::default();
+    for seed in ["11", "12"] {
+        let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, &[], &mut cov);
+        let blur = &summary["uncertainty"]["blur"];
+        assert_eq!(blur["significant"], true, "seed {seed}: {blur}");
+        let sigma = blur["sigma_px"].as_f64().unwrap();
+        assert!((0.8..1.1).contains(&sigma), "seed {seed}: {blur}");
+        let said = summary["warnings"].as_array().unwrap().iter();
+        assert!(
+            said.clone()
+                .any(|w| w.as_str().unwrap().contains("blurred")),
+            "{summary}"
+        );
+        assert_peaks_covered(&summary, &truth, seed, true);
+    }
+    assert_covered(&cov);
+    let droplet = serde_json::json!({
+        "width_px": 300, "height_px": 300, "camera": { "blur_px": 1.0 },
+        "features": [{ "type": "cap", "contact_angle_deg": 1.8, "base_radius_um": 300.0,
+                       "center_um": [0.0, 0.0] }]
+    });
+    let scene_file = dir.path().join("droplet.json");
+    std::fs::write(&scene_file, droplet.to_string()).unwrap();
+    let (truth, summary) =
+        render_and_solve(dir.path(), &scene_file, "13", &[], &mut Coverage::default());
+    for f in summary["features"].as_array().unwrap() {
+        assert!(f["peak_u_um"].is_null(), "{f}");
+        assert!(f["contact_angle_u_deg"].is_null(), "{f}");
+    }
+    assert_peaks_covered(&summary, &truth, "13", false);
+}
+
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
 /// and checks the coverage (module doc).
 fn coverage_of(scene: &str, extra: &[&str]) {
@@ -242,6 +283,9 @@ fn coverage_of(scene: &str, extra: &[&str]) {
     let mut cov = Coverage::default();
     for seed in ["11", "12", "13"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, extra, &mut cov);
+        // A sharp image reads its lens as sharp.
+        let blur = &summary["uncertainty"]["blur"];
+        assert_eq!(blur["significant"], false, "{scene} seed {seed}: {blur}");
         for f in summary["features"].as_array().unwrap() {
             let [x, y] = [0, 1].map(|i| f["peak_px"][i].as_u64().unwrap() as usize);
             let t = truth.get(x, y).abs() as f64;
@@ -277,6 +321,19 @@ fn coverage_of(scene: &str, extra: &[&str]) {
         u_med <= 3.0 * e_med,
         "{scene}: median U {u_med:.4} µm is more than 3 × the median error {e_med:.4} µm"
     );
+}
+
+/// The paper's surface (`paper-trig-1deg`) seen by a camera of the given settings: the
+/// scene file written into `dir`.
+fn papers_surface_through(dir: &Path, camera: serde_json::Value) -> std::path::PathBuf {
+    let mut scene: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("calib-data/scenes/paper-trig-1deg.json")).unwrap(),
+    )
+    .unwrap();
+    scene["camera"] = camera;
+    let scene_file = dir.join("paper-trig-camera.json");
+    std::fs::write(&scene_file, scene.to_string()).unwrap();
+    scene_file
 }
 
 /// Renders `scene` with noise `seed` into `dir`, reconstructs it with the shipped

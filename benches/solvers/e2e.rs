@@ -47,6 +47,26 @@ pub fn run() {
         cover * 100.0,
         t_angle * 1e3
     );
+    // The lens-blur reading runs with the uncertainty (outside the 300 ms target).
+    let locus = fit
+        .colour_locus
+        .as_ref()
+        .expect("the shipped fit records its locus");
+    let (t_blur, est) = time_best(3, || {
+        oneshot_brdf::reconstruct::blur::estimate(
+            &img,
+            false,
+            &am.theta_deg,
+            fit.hue.origin_deg,
+            locus,
+        )
+    });
+    println!(
+        "  lens blur read (with the uncertainty only): {:.0} ms, σ² {:.4} px² on {} pixels",
+        t_blur * 1e3,
+        est.map_or(f64::NAN, |e| e.variance_px2),
+        est.map_or(0, |e| e.pixels)
+    );
     let mut first = None;
     for name in [oneshot_brdf::solver::IMAGE_SOLVER, "fmm2dc2"] {
         let solver = by_name(name).unwrap();

@@ -100,6 +100,9 @@ pub struct AngleOptions<'a> {
     pub flat_theta_deg: f64,
     /// Refuse images needing more memory than this, MiB.
     pub max_memory_mib: u64,
+    /// Read the lens's blur from an image's colours ([`crate::reconstruct::blur`]),
+    /// and where it matters keep the image blurred once more for the heights' U.
+    pub check_blur: bool,
 }
 
 /// Why the input gives no angles.
@@ -176,6 +179,12 @@ pub(crate) struct AngleInput {
     /// How the image's noise spreads over neighbouring pixels (images with enough
     /// level background only).
     pub noise_shape: Option<crate::reconstruct::noise_shape::NoiseShape>,
+    /// The lens's blur read from the image's colours (images whose calibration
+    /// records its colour locus, with enough sloped pixels).
+    pub blur: Option<crate::reconstruct::blur::BlurEstimate>,
+    /// Where the blur is significant: the image blurred once more by it, with its
+    /// calibration, for the heights' U.
+    pub reblurred: Option<Source>,
 }
 
 impl AngleInput {
@@ -237,7 +246,11 @@ impl AngleOptions<'_> {
                     Some(p) => (p, PixelSizeSource::Flag),
                     None => (calibration.system.pixel_um, PixelSizeSource::Calibration),
                 };
-                image_angles(name, pixels, calibration, *srgb, (pixel, source), t)
+                let mut a = image_angles(name, pixels, calibration, *srgb, (pixel, source), t)?;
+                if self.check_blur {
+                    read_blur(&mut a, pixels, calibration, *srgb, t);
+                }
+                Ok(a)
             }
             Source::AngleData {
                 name,
@@ -289,6 +302,9 @@ impl AngleOptions<'_> {
         let declared = crate::io::tone::read_declared_tone(path).ok().flatten();
         let mut a = image_angles(&name, &img.pixels, &fit, srgb, (pixel, pixel_source), t)?;
         a.tone_note = crate::io::tone::mismatch_note(&name, declared, srgb);
+        if self.check_blur {
+            read_blur(&mut a, &img.pixels, &fit, srgb, t);
+        }
         Ok(a)
     }
 
@@ -379,6 +395,8 @@ impl AngleOptions<'_> {
             noise_shape: None,
             calibration_u: None,
             tone_note: None,
+            blur: None,
+            reblurred: None,
         }
     }
 
@@ -450,5 +468,39 @@ fn image_angles(
             residuals: fit.residuals.clone(),
         }),
         tone_note: None,
+        blur: None,
+        reblurred: None,
     })
+}
+
+/// Reads the lens's blur ([`crate::reconstruct::blur`]) where the calibration records
+/// its colour locus; where it is significant, keeps the image blurred once more.
+fn read_blur(
+    a: &mut AngleInput,
+    pixels: &Grid<[f32; 3]>,
+    fit: &FitFile,
+    srgb: bool,
+    times: &mut Times,
+) {
+    use crate::reconstruct::blur;
+    let Some(locus) = &fit.colour_locus else {
+        return;
+    };
+    let t = Instant::now();
+    a.blur = blur::estimate(pixels, srgb, &a.theta_deg, fit.hue.origin_deg, locus);
+    if let Some(mut b) = a.blur.filter(|b| b.significant) {
+        let mixed = blur::mixed_pixels(pixels, srgb, &a.theta_deg, fit.hue.origin_deg, locus);
+        b.mixed_px = mixed.len();
+        a.blur = Some(b);
+        a.aliased_px.extend(mixed);
+        a.aliased_px.sort_unstable();
+        a.aliased_px.dedup();
+        a.reblurred = Some(Source::ImageData {
+            name: format!("{} blurred by σ {:.2} px", a.input, b.sigma_px),
+            pixels: std::sync::Arc::new(blur::reblurred(pixels, srgb, b.sigma_px)),
+            calibration: std::sync::Arc::new(fit.clone()),
+            srgb: false,
+        });
+    }
+    times.angle_s += t.elapsed().as_secs_f64();
 }

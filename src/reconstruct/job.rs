@@ -192,6 +192,12 @@ pub struct Reconstruction {
 impl ReconstructJob {
     /// Runs the pipeline in memory.
     pub fn reconstruct(&self) -> Result<Reconstruction, ReconstructError> {
+        self.run_pipeline(true)
+    }
+
+    /// The pipeline, reading the lens's blur from an image or not (the second solve
+    /// of an image blurred once more does not).
+    fn run_pipeline(&self, check_blur: bool) -> Result<Reconstruction, ReconstructError> {
         // On camera images the θ noise bounds the accuracy where the defect correction
         // no longer helps, and the end-to-end time needs the plain march: `auto` is fmm2.
         let name = match (self.solver.as_str(), &self.source) {
@@ -211,6 +217,7 @@ impl ReconstructJob {
                 system: self.system.as_ref(),
                 flat_theta_deg: self.flat_theta_deg,
                 max_memory_mib: self.max_memory_mib,
+                check_blur: check_blur && self.uncertainty && !self.inclination_only,
             },
         )?;
         (t.decode_s, t.angle_s) = (a.decode_s, a.angle_s);
@@ -347,6 +354,7 @@ impl ReconstructJob {
                 .for_each(|((b, r), f)| *b |= r || *f);
             warn_filled(&r.features, &r.label, &filled, warnings);
         }
+        let blurred_rims = self.blurred_rims(a, &r, &mut bounded, warnings);
         let mut features = r.features;
         let mut h = r.height_um;
         crate::reconstruct::stack::apply_feet(&mut features, &r.label, &feet, &mut h);
@@ -355,6 +363,9 @@ impl ReconstructJob {
             let cal = a.calibration_u.as_ref();
             let global = budget.calibration_u_theta_deg;
             let u_cal = |t: f64| cal.map_or(global, |c| c.residuals.u_theta_deg(t));
+            if let Some(h2) = self.reblurred_heights(a)? {
+                crate::reconstruct::blur::widen(u_um, &h, &h2);
+            }
             feature_uncertainty(&mut features, &r.label, &h, budget, &u_cal, u_um);
             unknown_where_aliased(
                 &mut features,
@@ -363,6 +374,12 @@ impl ReconstructJob {
                 u_um,
             );
             unknown_where_bounded(&mut features, &r.label, &h, &bounded, &feet, u_um);
+            for f in features
+                .iter_mut()
+                .filter(|f| blurred_rims.contains(&f.label))
+            {
+                f.contact_angle_u_deg = None;
+            }
         }
         Ok((features, h, r.ambiguous, u))
     }
@@ -523,6 +540,67 @@ impl ReconstructJob {
 
     /// The expanded uncertainty of the heights (images, when asked): the two perturbed
     /// solves of [`crate::reconstruct::uncertainty`] and the feet of the features.
+    /// Where the image is blurred ([`crate::reconstruct::blur`]): the features whose
+    /// heights start at a contact line or a steep rim, which the blur moves outward
+    /// by more than a second blur shows, marked in `bounded` (no U) and named in a
+    /// warning, with one for the blur itself; their labels.
+    fn blurred_rims(
+        &self,
+        a: &AngleInput,
+        r: &HeightResult,
+        bounded: &mut Vec<bool>,
+        warnings: &mut Vec<String>,
+    ) -> Vec<usize> {
+        let Some(b) = a.blur.filter(|b| b.significant && a.reblurred.is_some()) else {
+            return Vec::new();
+        };
+        let steep_deg = crate::reconstruct::contact::LINE_OVER_FLAT * a.dead_zone_deg() / 2.0;
+        let rims: Vec<usize> = r
+            .features
+            .iter()
+            .filter(|f| f.contact_line.is_some() || f.contact_angle_deg >= steep_deg)
+            .map(|f| f.label)
+            .collect();
+        warnings.push(format!(
+            "the image is blurred: its colours mix neighbouring pixels' as a lens blur of σ ≈ {:.2} px does (read from their saturation); every height's U includes the change a second blur gives{}{}",
+            b.sigma_px,
+            if b.mixed_px > 0 {
+                format!("; {} pixel(s) mix angles too far apart to read (counted as aliased)", b.mixed_px)
+            } else {
+                String::new()
+            },
+            if rims.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ", but the contact lines and steep rims of feature(s) {} read outward by a few σ: their heights and contact angles have no U (focus the camera, or stop its lens down less)",
+                    rims.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(", ")
+                )
+            }
+        ));
+        bounded.resize(r.label.len(), false);
+        for (m, &l) in bounded.iter_mut().zip(&r.label) {
+            *m |= l > 0 && rims.contains(&(l as usize));
+        }
+        rims
+    }
+
+    /// The heights of the image blurred once more by the blur read from it, where
+    /// that blur is significant (the same job, without its uncertainty).
+    fn reblurred_heights(&self, a: &AngleInput) -> Result<Option<Grid<f64>>, ReconstructError> {
+        let Some(source) = a.reblurred.clone() else {
+            return Ok(None);
+        };
+        let job = ReconstructJob {
+            source,
+            pixel_um: Some(a.theta_deg.pixel_um()),
+            uncertainty: false,
+            solver_progress: None,
+            ..self.clone()
+        };
+        Ok(job.run_pipeline(false)?.height_um)
+    }
+
     fn uncertainty_stage(
         &self,
         a: &AngleInput,
@@ -590,6 +668,7 @@ impl ReconstructJob {
             dead_zone_theta_deg: p.dead_zone_theta_deg,
             pixel_u_rel: p.pixel_u_rel,
             noise_shape: p.noise_shape,
+            blur: a.blur,
         };
         Ok(Some((u, budget)))
     }

@@ -6,6 +6,8 @@
 //! * [`huemap`] – image → θ through the calibration, with spatial hue unwrapping.
 //! * [`noise_shape`] – how the image's noise spreads over neighbouring pixels, read
 //!   on its level background.
+//! * [`blur`] – the lens's blur at the sensor, read from the image's colours, and
+//!   the bias it gives the heights.
 //! * [`branch`] – where the unwrapped hue's branch may be wrong (aliasing, contact
 //!   lines with no flat top).
 //! * [`validity`] – over-range and invalid pixels, and what they mean for heights.
@@ -31,6 +33,7 @@
 
 pub mod ambiguity;
 pub mod angles;
+pub mod blur;
 pub mod branch;
 pub mod contact;
 pub mod feature_u;

@@ -103,6 +103,9 @@ pub struct UncertaintyBudget {
     /// How the noise spreads over neighbouring pixels (measured on the background, or
     /// independent pixels assumed where `measured_px` is 0).
     pub noise_shape: NoiseShape,
+    /// The lens's blur read from the image's colours; null where it cannot be read
+    /// (a calibration without its colour locus, too few sloped pixels, angle fields).
+    pub blur: Option<crate::reconstruct::blur::BlurEstimate>,
 }
 
 /// The slope perturbations whose solves give the propagated uncertainty.
