@@ -155,13 +155,30 @@ pub fn neighbours8(k: usize, nx: usize, ny: usize) -> impl Iterator<Item = usize
         })
 }
 
-/// The unit-sum Gaussian kernel of σ `sigma_px` (radius ⌈3σ⌉ taps each side): a blur
-/// that keeps the mean.
+/// The discrete Gaussian kernel of variance σ² (`sigma_px` squared): T(n, t) =
+/// e^(−t)·I_n(t) for t = σ² (I_n the modified Bessel function, summed from its series),
+/// out to ⌈3σ⌉ + 1 taps each side and scaled to unit sum. Unlike samples of the
+/// continuous Gaussian, whose variance falls well below σ² under σ ≈ 0.6 px (0.013
+/// px² for σ 0.32), its variance is σ² for every σ (Lindeberg's scale-space kernel).
 pub fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
-    let r = (3.0 * sigma_px).ceil() as i64;
-    let w: Vec<f64> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma_px * sigma_px)).exp())
-        .collect();
+    let t = sigma_px * sigma_px;
+    let r = (3.0 * sigma_px).ceil() as usize + 1;
+    // I_n(t) = Σ_k (t/2)^(2k+n) / (k!·(k+n)!): terms fall fast for t ≤ 64.
+    let bessel = |n: usize| {
+        let half = t / 2.0;
+        let mut term = half.powi(n as i32) / (1..=n).map(|k| k as f64).product::<f64>();
+        let mut sum = term;
+        for k in 1..200 {
+            term *= half * half / (k as f64 * (k + n) as f64);
+            sum += term;
+            if term < 1e-17 * sum {
+                break;
+            }
+        }
+        sum * (-t).exp()
+    };
+    let side: Vec<f64> = (0..=r).map(bessel).collect();
+    let w: Vec<f64> = (0..2 * r + 1).map(|i| side[i.abs_diff(r)]).collect();
     let sum = w.iter().sum::<f64>();
     w.iter().map(|v| (v / sum) as f32).collect()
 }
@@ -202,6 +219,24 @@ pub fn convolve_separable(src: &[[f32; 3]], nx: usize, w: &[f32]) -> Vec<[f32; 3
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_gaussian_kernel_has_the_variance_asked_for() {
+        for sigma in [0.3, 0.5, 1.0, 2.5] {
+            let w = gaussian_kernel(sigma);
+            let r = (w.len() / 2) as f64;
+            let var: f64 = w
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| v as f64 * (i as f64 - r).powi(2))
+                .sum();
+            assert!(
+                (var / (sigma * sigma) - 1.0).abs() < 0.01,
+                "σ {sigma}: {var}"
+            );
+            assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        }
+    }
+
     use super::*;
 
     #[test]

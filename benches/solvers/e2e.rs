@@ -47,7 +47,7 @@ pub fn run() {
         cover * 100.0,
         t_angle * 1e3
     );
-    // The lens-blur reading runs with the uncertainty (outside the 300 ms target).
+    // The job reads the lens's blur on every image too (outside the 300 ms target).
     let locus = fit
         .colour_locus
         .as_ref()
@@ -62,7 +62,7 @@ pub fn run() {
         )
     });
     println!(
-        "  lens blur read (with the uncertainty only): {:.0} ms, σ² {:.4} px² on {} pixels",
+        "  lens blur read (every image job, not in the totals): {:.0} ms, σ² {:.4} px² on {} pixels",
         t_blur * 1e3,
         est.map_or(f64::NAN, |e| e.variance_px2),
         est.map_or(0, |e| e.pixels)

@@ -5,9 +5,10 @@
 //! the image at the sensor).
 //!
 //! Per sweep angle of the forward pass: θ (degrees), the hue descent u (degrees, as
-//! [`crate::calib::unwrap`] gives it, made non-decreasing), the HSV saturation
-//! chroma / brightness of the frame's mean colour ([`crate::hue`]) and the brightness
-//! relative to the sweep's brightest angle. A colour on the locus at descent u is
+//! [`crate::calib::unwrap`] gives it, made non-decreasing), the HSV saturation as the
+//! frame's mean chroma over its mean brightness ([`crate::hue`]: per-pixel statistics,
+//! so the noise's upward bias of the chroma is in it, as in an image's pixels) and
+//! the brightness relative to the sweep's brightest angle. A colour on the locus at descent u is
 //! the HSV colour (origin − u, saturation(u), brightness(u)); between samples the
 //! locus is interpolated linearly.
 

@@ -3,7 +3,7 @@
 //!
 //! Signal chain per channel: transmitted linear colour `c` (0–1, from [`crate::optics::spot`])
 //! → `c · exposure · V(x, y)` with vignetting `V = 1 − vignetting·(r/r_corner)²`
-//! → electrons `λ = that · full_well_e` → shot noise (Poisson; for `λ > 1000 e⁻` the
+//! → the lens's blur at the sensor (`blur_px`: [`blur_light`]) → electrons `λ = that · full_well_e` → shot noise (Poisson; for `λ > 1000 e⁻` the
 //! normal approximation `N(λ, λ)`, whose skewness error is below 3 %) plus Gaussian read
 //! noise `read_noise_e` → back to full-scale units, clipped to [0, 1] → optional sRGB
 //! encoding → 8- or 16-bit quantisation. Every draw comes from a ChaCha8 stream seeded

@@ -100,9 +100,11 @@ pub struct AngleOptions<'a> {
     pub flat_theta_deg: f64,
     /// Refuse images needing more memory than this, MiB.
     pub max_memory_mib: u64,
-    /// Read the lens's blur from an image's colours ([`crate::reconstruct::blur`]),
-    /// and where it matters keep the image blurred once more for the heights' U.
+    /// Read the lens's blur from an image's colours ([`crate::reconstruct::blur`]).
     pub check_blur: bool,
+    /// Where the blur is significant, keep the image blurred once more, for the
+    /// heights' U.
+    pub reblur: bool,
 }
 
 /// Why the input gives no angles.
@@ -248,7 +250,7 @@ impl AngleOptions<'_> {
                 };
                 let mut a = image_angles(name, pixels, calibration, *srgb, (pixel, source), t)?;
                 if self.check_blur {
-                    read_blur(&mut a, pixels, calibration, *srgb, t);
+                    read_blur(&mut a, pixels, calibration, (*srgb, self.reblur), t);
                 }
                 Ok(a)
             }
@@ -303,7 +305,7 @@ impl AngleOptions<'_> {
         let mut a = image_angles(&name, &img.pixels, &fit, srgb, (pixel, pixel_source), t)?;
         a.tone_note = crate::io::tone::mismatch_note(&name, declared, srgb);
         if self.check_blur {
-            read_blur(&mut a, &img.pixels, &fit, srgb, t);
+            read_blur(&mut a, &img.pixels, &fit, (srgb, self.reblur), t);
         }
         Ok(a)
     }
@@ -474,12 +476,13 @@ fn image_angles(
 }
 
 /// Reads the lens's blur ([`crate::reconstruct::blur`]) where the calibration records
-/// its colour locus; where it is significant, keeps the image blurred once more.
+/// its colour locus; where it is significant, counts the pixels it mixes beyond
+/// reading as aliased and (`reblur`) keeps the image blurred once more.
 fn read_blur(
     a: &mut AngleInput,
     pixels: &Grid<[f32; 3]>,
     fit: &FitFile,
-    srgb: bool,
+    (srgb, reblur): (bool, bool),
     times: &mut Times,
 ) {
     use crate::reconstruct::blur;
@@ -495,7 +498,7 @@ fn read_blur(
         a.aliased_px.extend(mixed);
         a.aliased_px.sort_unstable();
         a.aliased_px.dedup();
-        a.reblurred = Some(Source::ImageData {
+        a.reblurred = reblur.then(|| Source::ImageData {
             name: format!("{} blurred by σ {:.2} px", a.input, b.sigma_px),
             pixels: std::sync::Arc::new(blur::reblurred(pixels, srgb, b.sigma_px)),
             calibration: std::sync::Arc::new(fit.clone()),

@@ -6,8 +6,8 @@
 //! colour is a mean of the colours of several angles: its hue reads a blurred θ, and
 //! a contact line or a foot reads wider than it is, by a few σ of the blur. Heights
 //! built on it are off by more than their U, with no other sign in the image (a lens
-//! blur of σ = 1 px put 16 % of a 37 µm dome's heights and every droplet's peak
-//! within ±U).
+//! blur of σ = 1 px left 16 % of a 37 µm dome's heights within ±U, and none of three
+//! droplets' peaks: their lines read 1.9 px outside the truth, the peaks 4 % high).
 //!
 //! **Reading σ.** A mean of colours on the filter's curved colour locus
 //! ([`crate::calib::locus`], stored by the calibration) lies inside the locus: its
@@ -21,27 +21,32 @@
 //! [`REFERENCE_DEFICIT_MAX`]). A ratio of sums rather than a regression: where the
 //! locus runs straight (rings wider than the spot), the mixing of neighbouring
 //! pixels' noise, not the blur, sets the scatter of the model's deficit, and a
-//! slope read from it falls to zero or below. Only pixels whose 7 × 7 neighbourhood
-//! has valid angles count, on 64² tiles that are at least a quarter sloped, at most
+//! slope read from it falls to zero or below. Only pixels whose 9 × 9 neighbourhood
+//! has valid angles count, on 32² tiles that are at least a quarter sloped, at most
 //! 2¹⁸ pixels spread over the frame; with fewer than 1000 that the probe shows
 //! (gentle slopes, where a blur hardly matters) it is not read. Measured on the
 //! simulator's lens blur (`camera.blur_px`), paper's system: sharp images read
-//! σ² 0.005–0.023 px², pixels integrating over their area (σ² = 1/12) 0.065, σ = 1 px
-//! 0.82–1.13; the 18-ring system: sharp 0.003–0.08, σ = 0.5 px 0.10–0.16, σ = 1 px
-//! 0.38–0.81 (low: much of its colour mixing stays on the locus's straight parts).
+//! σ² ≤ 0.022 px², pixels integrating over their area (σ² = 1/12) 0.063, σ = 0.5 px
+//! 0.22–0.30, σ = 1 px 0.84–1.0, σ = 2.5 px 3.8–5.3; the 18-ring system: sharp
+//! ≤ 0.066, σ = 0.5 px 0.06–0.23, σ = 1 px 0.43–0.90 (low: much of its colour mixing
+//! stays on the locus's straight parts).
 //!
-//! **What it does to the heights.** Where σ² ≥ [`BLUR_MIN_VARIANCE_PX2`] (and at
-//! [`BLUR_MIN_T`] standard errors), the job blurs the image once more by the σ read
-//! and solves it again: blurring by σ once more changes the heights by about what the
-//! first blur did (σ² → 2σ²), so |h − h_reblurred| is added to every height's U (a
-//! known bias left uncorrected and added to U, as GUM F.2.4.5 describes), and every
-//! peak, volume and field parameter's U follows from the widened map. A droplet's or
-//! weld toe's contact line reads outward by a few σ, further than a second blur
-//! moves it: features with a fitted contact line or a steep rim have no U then.
-//! Features too steep for the blur no longer alias (the blur smooths their hue
-//! steps) but read 17–31 % off: their pixels' colours mix angles a quarter turn of
-//! hue apart and lie far inside the locus ([`MIXED_DEFICIT_REL`]), and count as
-//! aliased pixels, so such a feature has no U either.
+//! **What it does to the heights.** Where σ² ≥ [`BLUR_MIN_VARIANCE_PX2`] at
+//! [`BLUR_MIN_T`] standard errors, a warning says so, with or without the
+//! uncertainty. With it, the job blurs the image once more by the σ read and solves
+//! it again: blurring by σ once more changes the heights by about what the first blur
+//! did (σ² → 2σ²), so |h − h_reblurred| is added to every feature height's U (a known
+//! bias left uncorrected and added to U, as GUM F.2.4.5 describes), and every peak,
+//! volume and field parameter's U follows from the widened map. A droplet's or weld
+//! toe's contact line reads outward by about 2σ (1.9 px for σ = 1 px), further than
+//! a second blur moves it: features with a fitted contact line or a rim steeper than
+//! the contact line's threshold have no U then. Features too steep for the blur no
+//! longer alias (the blur smooths their hue steps) but read 17–31 % off: their
+//! pixels' colours mix angles a quarter turn of hue apart and lie far inside the
+//! locus ([`MIXED_DEFICIT_REL`]), and count as aliased pixels, so such a feature has
+//! no U either. The model is an isotropic Gaussian blur the same over the frame;
+//! anything else that mixes neighbouring pixels' colours (chroma subsampling,
+//! demosaicing) reads as one too.
 
 use crate::calib::locus::ColourLocus;
 use crate::grid::{Grid, convolve_separable, gaussian_kernel};
@@ -49,12 +54,13 @@ use crate::hue::{hue_fast, srgb_to_linear};
 use palette::{FromColor, Hsv, Srgb};
 use rayon::prelude::*;
 
-/// The blur variance, px², from which the heights' U takes the blur in: a pixel that
-/// integrates over its area (σ² = 1/12 px²) stays under it.
-pub const BLUR_MIN_VARIANCE_PX2: f64 = 0.1;
+/// The blur variance, px², from which the heights' U takes the blur in: pixels that
+/// integrate over their area (σ² = 1/12 px², read 0.06 with noise and 0.13 without),
+/// whose droplets' rims the contact line's own test already widens, stay under it.
+pub const BLUR_MIN_VARIANCE_PX2: f64 = 0.15;
 
 /// The blur variance must also be this many of its standard errors from 0.
-pub const BLUR_MIN_T: f64 = 10.0;
+pub const BLUR_MIN_T: f64 = 3.0;
 
 /// A pixel whose saturation is this share below the locus's at its own hue mixes
 /// colours about a quarter turn of hue apart or more: its hue is no angle's. Sharp
@@ -66,9 +72,11 @@ pub const BLUR_MIN_T: f64 = 10.0;
 pub const MIXED_DEFICIT_REL: f64 = 0.4;
 
 /// Tile side, pixels.
-const TILE_PX: usize = 64;
-/// The probe blur's radius (σ = 1 px, 3σ), pixels.
-const MARGIN_PX: usize = 3;
+const TILE_PX: usize = 32;
+/// The probe blur's radius ([`gaussian_kernel`] of σ = 1 px), pixels.
+const MARGIN_PX: usize = 4;
+/// The jackknife's groups of tiles.
+const JACKKNIFE_GROUPS: usize = 16;
 /// At most this many pixels are read.
 const MAX_SAMPLE_PX: usize = 1 << 18;
 /// Only pixels whose model loses at least this much saturation to the probe blur
@@ -90,8 +98,9 @@ pub struct BlurEstimate {
     pub sigma_px: f64,
     /// Its variance σ², px².
     pub variance_px2: f64,
-    /// The standard error of the variance, px².
-    pub variance_se_px2: f64,
+    /// The standard error of the variance, px² (a jackknife over the tiles read);
+    /// None with fewer than three tiles, and the blur is then not significant.
+    pub variance_se_px2: Option<f64>,
     /// Pixels read.
     pub pixels: usize,
     /// Large enough for the heights' U to take it in ([`BLUR_MIN_VARIANCE_PX2`]).
@@ -101,42 +110,64 @@ pub struct BlurEstimate {
     pub mixed_px: usize,
 }
 
-/// The deficits a tile gives: (model, image) of the pixels the probe blur shows
-/// (model deficit ≤ −[`MODEL_DEFICIT_MIN`]), and the image's of those it does not
-/// touch (|model deficit| < [`REFERENCE_DEFICIT_MAX`]), which hold the noise's own
-/// bias of the saturation.
+/// What a tile gives: the sums over the pixels the probe blur shows (model deficit
+/// ≤ −[`MODEL_DEFICIT_MIN`]) of the model's and the image's deficits, their count,
+/// and the image's deficits where the probe leaves the model alone (|model deficit|
+/// < [`REFERENCE_DEFICIT_MAX`]), which hold the noise's own bias of the saturation.
 #[derive(Default)]
-struct Deficits {
-    shown: Vec<(f64, f64)>,
+struct TileDeficits {
+    model: f64,
+    image: f64,
+    shown: usize,
     reference: Vec<f64>,
 }
 
-impl Deficits {
-    fn merge(mut self, mut o: Self) -> Self {
-        self.shown.append(&mut o.shown);
-        self.reference.append(&mut o.reference);
-        self
+/// The median of `v` (reordered); NaN when empty.
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
     }
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
+}
 
-    /// σ² = Σ(image − bias) / Σ model over the shown pixels, the bias the reference
-    /// pixels' median, and its standard error; None with too few pixels.
-    fn variance(mut self) -> Option<(f64, f64, usize)> {
-        let n = self.shown.len();
-        if (n as f64) < MIN_PIXELS || self.reference.len() < 100 {
-            return None;
-        }
-        self.reference.sort_by(f64::total_cmp);
-        let bias = self.reference[self.reference.len() / 2];
-        let sx: f64 = self.shown.iter().map(|p| p.0).sum();
-        let sy: f64 = self.shown.iter().map(|p| p.1 - bias).sum();
-        let v = sy / sx;
-        let ss: f64 = self
-            .shown
-            .iter()
-            .map(|p| (p.1 - bias - v * p.0).powi(2))
-            .sum();
-        Some((v, ss.sqrt() / sx.abs(), n))
+/// σ² = Σ(image − bias) / Σ model over the tiles' shown pixels, the bias the
+/// reference pixels' median, with the standard error of a jackknife over up to
+/// [`JACKKNIFE_GROUPS`] groups of tiles (each group's tiles left out in turn, the bias
+/// read again without them: neighbouring pixels' deficits are not independent, and
+/// the bias is uncertain too; None with fewer than three tiles); the pixels shown.
+/// None with too few pixels.
+fn variance(tiles: &[TileDeficits]) -> Option<(f64, Option<f64>, usize)> {
+    let shown: usize = tiles.iter().map(|t| t.shown).sum();
+    let n_ref: usize = tiles.iter().map(|t| t.reference.len()).sum();
+    if (shown as f64) < MIN_PIXELS || n_ref < 100 {
+        return None;
     }
+    let estimate = |skip: Option<usize>, groups: usize| {
+        let kept = |i: &usize| skip.is_none_or(|g| i % groups != g);
+        let mut refs: Vec<f64> = (0..tiles.len())
+            .filter(kept)
+            .flat_map(|i| tiles[i].reference.iter().copied())
+            .collect();
+        let bias = median(&mut refs);
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for i in (0..tiles.len()).filter(kept) {
+            sx += tiles[i].model;
+            sy += tiles[i].image - bias * tiles[i].shown as f64;
+        }
+        sy / sx
+    };
+    let groups = tiles.len().min(JACKKNIFE_GROUPS);
+    let v = estimate(None, groups);
+    if groups < 3 {
+        return Some((v, None, shown));
+    }
+    let part: Vec<f64> = (0..groups).map(|g| estimate(Some(g), groups)).collect();
+    let mean = part.iter().sum::<f64>() / groups as f64;
+    let var =
+        part.iter().map(|p| (p - mean).powi(2)).sum::<f64>() * (groups - 1) as f64 / groups as f64;
+    // A group whose pixels are all left out gives NaN: no error can be read.
+    Some((v, var.is_finite().then(|| var.sqrt()), shown))
 }
 
 /// The saturation of `rgb` (linear) below the locus's at its own hue, unwrapped to
@@ -197,7 +228,7 @@ fn tile_deficits(
     (x0, y0): (usize, usize),
     origin_deg: f64,
     locus: &ColourLocus,
-) -> Deficits {
+) -> TileDeficits {
     let nx = img.nx();
     let w = TILE_PX + 2 * MARGIN_PX;
     let (rx, ry) = (x0 - MARGIN_PX, y0 - MARGIN_PX);
@@ -213,7 +244,7 @@ fn tile_deficits(
         }
     }
     let blurred = convolve_separable(&model, w, &gaussian_kernel(1.0));
-    let mut out = Deficits::default();
+    let mut out = TileDeficits::default();
     let m = MARGIN_PX;
     for j in m..m + TILE_PX {
         for i in m..m + TILE_PX {
@@ -230,7 +261,11 @@ fn tile_deficits(
             let x = deficit(blurred[j * w + i], u, origin_deg, locus);
             let y = deficit(px, u, origin_deg, locus);
             match (x, y) {
-                (Some(x), Some(y)) if x <= -MODEL_DEFICIT_MIN => out.shown.push((x, y)),
+                (Some(x), Some(y)) if x <= -MODEL_DEFICIT_MIN => {
+                    out.model += x;
+                    out.image += y;
+                    out.shown += 1;
+                }
                 (Some(x), Some(y)) if x.abs() < REFERENCE_DEFICIT_MAX => out.reference.push(y),
                 _ => {}
             }
@@ -249,17 +284,18 @@ pub fn estimate(
     origin_deg: f64,
     locus: &ColourLocus,
 ) -> Option<BlurEstimate> {
-    let (variance, se, n) = tiles(theta_deg)
+    let read: Vec<TileDeficits> = tiles(theta_deg)
         .into_par_iter()
         .map(|t| tile_deficits(img, srgb, theta_deg, t, origin_deg, locus))
-        .reduce(Deficits::default, Deficits::merge)
-        .variance()?;
+        .collect();
+    let (variance, se, n) = variance(&read)?;
     Some(BlurEstimate {
         sigma_px: variance.max(0.0).sqrt(),
         variance_px2: variance,
         variance_se_px2: se,
         pixels: n,
-        significant: variance >= BLUR_MIN_VARIANCE_PX2 && variance >= BLUR_MIN_T * se,
+        significant: variance >= BLUR_MIN_VARIANCE_PX2
+            && se.is_some_and(|se| variance >= BLUR_MIN_T * se),
         mixed_px: 0,
     })
 }
@@ -310,25 +346,35 @@ pub fn reblurred(img: &Grid<[f32; 3]>, srgb: bool, sigma_px: f64) -> Grid<[f32; 
 }
 
 /// Adds to every feature height's U the change of its height when the image is
-/// blurred once more (`h_reblurred_um`); a height the blurred image has none for has
-/// no U; the level background (U 0) is left as it is.
+/// blurred once more (`h_reblurred_um`); where the blurred image has no height (next
+/// to a clipped or dark patch the blur spreads), the 99th percentile of the changes
+/// over the frame. The level background (U 0) is left as it is: a feature the second
+/// blur widens onto it does not make it less level.
 pub fn widen(u_um: &mut Grid<f64>, h_um: &Grid<f64>, h_reblurred_um: &Grid<f64>) {
+    let feature = |u: f64, h: f64| h.is_finite() && u.is_finite() && u != 0.0;
+    let mut changes: Vec<f64> = u_um
+        .data()
+        .iter()
+        .zip(h_um.data())
+        .zip(h_reblurred_um.data())
+        .filter(|((u, h), h2)| feature(**u, **h) && h2.is_finite())
+        .map(|((_, h), h2)| (h - h2).abs())
+        .collect();
+    let p99 = if changes.is_empty() {
+        f64::NAN
+    } else {
+        let k = (changes.len() * 99 / 100).min(changes.len() - 1);
+        *changes.select_nth_unstable_by(k, f64::total_cmp).1
+    };
     for ((u, h), h2) in u_um
         .data_mut()
         .iter_mut()
         .zip(h_um.data())
         .zip(h_reblurred_um.data())
     {
-        // The level background is h = 0 by definition (U 0): a feature the second
-        // blur widens onto it does not make it less level.
-        if !(h.is_finite() && u.is_finite()) || *u == 0.0 {
-            continue;
+        if feature(*u, *h) {
+            *u += if h2.is_finite() { (h - h2).abs() } else { p99 };
         }
-        *u = if h2.is_finite() {
-            *u + (h - h2).abs()
-        } else {
-            f64::NAN
-        };
     }
 }
 
@@ -386,7 +432,10 @@ mod tests {
         let mut u = Grid::from_vec(3, 1, 1.0, vec![0.1, 0.1, 0.1]).unwrap();
         widen(&mut u, &h, &h2);
         assert!((u.data()[0] - 0.6).abs() < 1e-12);
-        assert!(u.data()[1].is_nan(), "no height after the blur: no U");
+        assert!(
+            (u.data()[1] - 0.6).abs() < 1e-12,
+            "no height after the blur: the largest change"
+        );
         assert_eq!(u.data()[2], 0.1, "no height: left as it is");
         let mut level = Grid::filled(3, 1, 1.0, 0.0);
         widen(&mut level, &Grid::filled(3, 1, 1.0, 0.0), &h2);

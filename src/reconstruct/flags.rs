@@ -75,9 +75,17 @@ fn aliased_counts(
         .filter(|(c, u)| **c < min && !**u)
         .for_each(|(c, _)| *c = 0);
     let px_um = a.theta_deg.pixel_um();
+    let (why, fix) = if a.blur.is_some_and(|b| b.significant && b.mixed_px > 0) {
+        (
+            " or the lens's blur mixes its colours beyond reading",
+            "; focus the camera, or image it at a finer pixel size",
+        )
+    } else {
+        ("", "; image it at a finer pixel size")
+    };
     for (f, &c) in features.iter().zip(&n).filter(|(_, c)| **c > 0) {
         warnings.push(format!(
-            "feature {}: on {c} of its pixels the hue changes by more than {ALIAS_WRAPPED_STEP_DEG:.0}° between neighbouring pixels, too fast to unwrap for sure (the surface curves faster than {px_um:.2} µm pixels sample): its θ and heights may be off by whole hue turns, and their uncertainty is unknown (NaN in uncertainty.tiff); image it at a finer pixel size",
+            "feature {}: on {c} of its pixels the hue changes by more than {ALIAS_WRAPPED_STEP_DEG:.0}° between neighbouring pixels, too fast to unwrap for sure (the surface curves faster than {px_um:.2} µm pixels sample{why}): its θ and heights may be off by whole hue turns, and their uncertainty is unknown (NaN in uncertainty.tiff){fix}",
             f.label
         ));
     }
@@ -87,6 +95,31 @@ fn aliased_counts(
         ));
     }
     n
+}
+
+/// The warning for an image the lens blurs ([`crate::reconstruct::blur`]), where the
+/// blur read from its colours is significant.
+pub(crate) fn blur_warning(a: &AngleInput) -> Option<String> {
+    let b = a.blur.filter(|b| b.significant)?;
+    let px_um = a.theta_deg.pixel_um();
+    let mixed = if b.mixed_px > 0 {
+        format!(
+            "; {} pixel(s) mix angles too far apart to read and count as aliased",
+            b.mixed_px
+        )
+    } else {
+        String::new()
+    };
+    let u = if a.reblurred.is_some() {
+        "every feature height's U includes the change a second blur gives (the bias itself is not corrected)"
+    } else {
+        "no uncertainty was computed to bound the bias"
+    };
+    Some(format!(
+        "the image is blurred: its colours mix neighbouring pixels' as a Gaussian blur of σ ≈ {:.2} px ({:.1} µm) does, read from their saturation (lens defocus or diffraction; chroma subsampling reads the same); slopes are smoothed and edges spread, so heights are biased: {u}{mixed}; focus the camera, or open the aperture if the lens is diffraction-limited",
+        b.sigma_px,
+        b.sigma_px * px_um
+    ))
 }
 
 /// How far into a feature a contact line's mixed pixels reach, pixels (the rim pixel

@@ -217,7 +217,8 @@ impl ReconstructJob {
                 system: self.system.as_ref(),
                 flat_theta_deg: self.flat_theta_deg,
                 max_memory_mib: self.max_memory_mib,
-                check_blur: check_blur && self.uncertainty && !self.inclination_only,
+                check_blur,
+                reblur: self.uncertainty && !self.inclination_only,
             },
         )?;
         (t.decode_s, t.angle_s) = (a.decode_s, a.angle_s);
@@ -231,6 +232,7 @@ impl ReconstructJob {
             t.angle_s
         );
         let mut warnings = frame_warnings(&a);
+        warnings.extend(crate::reconstruct::flags::blur_warning(&a));
         let alpha_deg = a.theta_deg.map_par(|t| t / 2.0);
         let (mut features, mut height, mut ambiguous) = (Vec::new(), None, Vec::new());
         let mut unc: Option<(Grid<f64>, UncertaintyBudget)> = None;
@@ -363,8 +365,16 @@ impl ReconstructJob {
             let cal = a.calibration_u.as_ref();
             let global = budget.calibration_u_theta_deg;
             let u_cal = |t: f64| cal.map_or(global, |c| c.residuals.u_theta_deg(t));
-            if let Some(h2) = self.reblurred_heights(a)? {
-                crate::reconstruct::blur::widen(u_um, &h, &h2);
+            match self.reblurred_heights(a) {
+                Ok(Some(h2)) => crate::reconstruct::blur::widen(u_um, &h, &h2),
+                Ok(None) => {}
+                Err(e) => {
+                    warnings.push(format!("the image blurred once more could not be solved ({e}): the lens blur's bias is not bounded, so no height has a U"));
+                    u_um.data_mut()
+                        .iter_mut()
+                        .filter(|u| **u != 0.0)
+                        .for_each(|u| *u = f64::NAN);
+                }
             }
             feature_uncertainty(&mut features, &r.label, &h, budget, &u_cal, u_um);
             unknown_where_aliased(
@@ -543,7 +553,7 @@ impl ReconstructJob {
     /// Where the image is blurred ([`crate::reconstruct::blur`]): the features whose
     /// heights start at a contact line or a steep rim, which the blur moves outward
     /// by more than a second blur shows, marked in `bounded` (no U) and named in a
-    /// warning, with one for the blur itself; their labels.
+    /// warning; their labels.
     fn blurred_rims(
         &self,
         a: &AngleInput,
@@ -551,7 +561,7 @@ impl ReconstructJob {
         bounded: &mut Vec<bool>,
         warnings: &mut Vec<String>,
     ) -> Vec<usize> {
-        let Some(b) = a.blur.filter(|b| b.significant && a.reblurred.is_some()) else {
+        let Some(b) = a.blur.filter(|b| b.significant) else {
             return Vec::new();
         };
         let steep_deg = crate::reconstruct::contact::LINE_OVER_FLAT * a.dead_zone_deg() / 2.0;
@@ -561,22 +571,13 @@ impl ReconstructJob {
             .filter(|f| f.contact_line.is_some() || f.contact_angle_deg >= steep_deg)
             .map(|f| f.label)
             .collect();
+        if rims.is_empty() {
+            return rims;
+        }
         warnings.push(format!(
-            "the image is blurred: its colours mix neighbouring pixels' as a lens blur of σ ≈ {:.2} px does (read from their saturation); every height's U includes the change a second blur gives{}{}",
-            b.sigma_px,
-            if b.mixed_px > 0 {
-                format!("; {} pixel(s) mix angles too far apart to read (counted as aliased)", b.mixed_px)
-            } else {
-                String::new()
-            },
-            if rims.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    ", but the contact lines and steep rims of feature(s) {} read outward by a few σ: their heights and contact angles have no U (focus the camera, or stop its lens down less)",
-                    rims.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(", ")
-                )
-            }
+            "feature(s) {}: their contact lines or rims (α ≥ {steep_deg:.2}° at the edge) read outward by about 2σ of the lens's blur ({:.1} µm), so their heights and contact angles are biased and have no U",
+            rims.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(", "),
+            2.0 * b.sigma_px * a.theta_deg.pixel_um()
         ));
         bounded.resize(r.label.len(), false);
         for (m, &l) in bounded.iter_mut().zip(&r.label) {

@@ -46,7 +46,9 @@
 //! solver): an upper bound on camera images, where the correction also moves with the
 //! noise. Three extra solves in all (a fourth for a frame cut, below); a part that is
 //! not finite makes U NaN (unknown), never 0. U = k·u with u² = u_random² +
-//! u_systematic² + u_solve² + u_foot² + (u_rel·h)², plus a frame cut's range.
+//! u_systematic² + u_solve² + u_foot² + (u_rel·h)², plus a frame cut's range, plus
+//! where the lens blurs the image the change a second blur gives the height
+//! ([`crate::reconstruct::blur`]: a bias, added to U).
 //!
 //! **Bounds, not errors** (`reconstruct::job`). A feature cut by the frame is solved
 //! from inside it only: its heights near the cut are the least over paths within the

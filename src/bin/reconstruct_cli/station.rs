@@ -142,14 +142,19 @@ pub(super) fn print_report(r: &oneshot_brdf::reconstruct::job::ReconstructReport
     }
     if let (Some(u), Some(b)) = (&r.iso_u, &r.uncertainty) {
         println!(
-            "  uncertainty (k = {}): Sa ± {:.4} µm  Sq ± {:.4} µm; θ noise {:.4}° ({}), calibration {:.4}°, dead zone {:.3}° (uncertainty.tiff: U of every height)",
+            "  uncertainty (k = {}): Sa ± {:.4} µm  Sq ± {:.4} µm; θ noise {:.4}° ({}), calibration {:.4}°, dead zone {:.3}°, {} (uncertainty.tiff: U of every height)",
             b.k,
             u.sa_u_um,
             u.sq_u_um,
             b.theta_noise_median_deg,
             b.noise_shape.describe(),
             b.calibration_u_theta_deg,
-            b.dead_zone_theta_deg
+            b.dead_zone_theta_deg,
+            match b.blur {
+                Some(e) if e.significant => format!("lens blur σ {:.2} px", e.sigma_px),
+                Some(_) => "lens sharp".to_string(),
+                None => "lens blur not read".to_string(),
+            }
         );
     }
     for (k, v) in &r.invalid_px {
