@@ -172,10 +172,8 @@ fn a_bump_on_a_pad_moves_with_the_pads_foot() {
 #[test]
 fn expanded_uncertainty_covers_correlated_noise() {
     let dir = tempfile::tempdir().unwrap();
-    let scene_file = papers_surface_through(
-        dir.path(),
-        serde_json::json!({ "noise_correlation_px": 2.0 }),
-    );
+    let camera = serde_json::json!({ "noise_correlation_px": 2.0 });
+    let scene_file = scene_through(dir.path(), "paper-trig-1deg", camera);
     let mut cov = Coverage::default();
     for seed in ["11", "12", "13"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, &[], &mut cov);
@@ -242,7 +240,11 @@ fn expanded_uncertainty_covers_droplets_seen_by_integrating_pixels() {
 #[test]
 fn expanded_uncertainty_covers_images_a_lens_blurs() {
     let dir = tempfile::tempdir().unwrap();
-    let scene_file = papers_surface_through(dir.path(), serde_json::json!({ "blur_px": 1.0 }));
+    let scene_file = scene_through(
+        dir.path(),
+        "paper-trig-1deg",
+        serde_json::json!({ "blur_px": 1.0 }),
+    );
     let mut cov = Coverage::default();
     for seed in ["11", "12"] {
         let (truth, summary) = render_and_solve(dir.path(), &scene_file, seed, &[], &mut cov);
@@ -273,6 +275,29 @@ fn expanded_uncertainty_covers_images_a_lens_blurs() {
         assert!(f["contact_angle_u_deg"].is_null(), "{f}");
     }
     assert_peaks_covered(&summary, &truth, "13", false);
+}
+
+/// Droplets through a lens with lateral chromatic aberration (`camera.
+/// chromatic_shift_px` 0.3: red and blue shifted apart by 0.6 px): the rim pixels of
+/// the 2.9° droplet mix colours that no angle gives, 17–25 % off the colour locus,
+/// and its peak read 3.896 ± 0.023 µm for the true 3.659. Pixels that far off the
+/// locus now count as aliased: the droplet has no U, every other peak is covered.
+#[test]
+fn droplets_through_a_lens_with_chromatic_aberration_keep_their_peaks_covered() {
+    let dir = tempfile::tempdir().unwrap();
+    let camera = serde_json::json!({ "chromatic_shift_px": 0.3 });
+    let scene_file = scene_through(dir.path(), "coverage/caps", camera);
+    let (truth, summary) =
+        render_and_solve(dir.path(), &scene_file, "1", &[], &mut Coverage::default());
+    assert!(
+        summary["features"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f["peak_u_um"].is_null()),
+        "{summary}"
+    );
+    assert_peaks_covered(&summary, &truth, "1", false);
 }
 
 /// Renders `scene` with three noise seeds, reconstructs each (with `extra` options)
@@ -323,15 +348,14 @@ fn coverage_of(scene: &str, extra: &[&str]) {
     );
 }
 
-/// The paper's surface (`paper-trig-1deg`) seen by a camera of the given settings: the
-/// scene file written into `dir`.
-fn papers_surface_through(dir: &Path, camera: serde_json::Value) -> std::path::PathBuf {
-    let mut scene: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("calib-data/scenes/paper-trig-1deg.json")).unwrap(),
-    )
-    .unwrap();
+/// A shipped scene (`name` under `calib-data/scenes/`) seen by a camera of the given
+/// settings: the scene file written into `dir`.
+fn scene_through(dir: &Path, name: &str, camera: serde_json::Value) -> std::path::PathBuf {
+    let file = root().join(format!("calib-data/scenes/{name}.json"));
+    let mut scene: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
     scene["camera"] = camera;
-    let scene_file = dir.join("paper-trig-camera.json");
+    let scene_file = dir.join("scene-camera.json");
     std::fs::write(&scene_file, scene.to_string()).unwrap();
     scene_file
 }

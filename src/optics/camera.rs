@@ -3,7 +3,9 @@
 //!
 //! Signal chain per channel: transmitted linear colour `c` (0–1, from [`crate::optics::spot`])
 //! → `c · exposure · V(x, y)` with vignetting `V = 1 − vignetting·(r/r_corner)²`
-//! → the lens's blur at the sensor (`blur_px`: [`blur_light`]) → electrons `λ = that · full_well_e` → shot noise (Poisson; for `λ > 1000 e⁻` the
+//! → the lens's blur at the sensor (`blur_px`: [`blur_light`]) and its lateral
+//! chromatic aberration (`chromatic_shift_px`: [`shift_channels`]) → electrons
+//! `λ = that · full_well_e` → shot noise (Poisson; for `λ > 1000 e⁻` the
 //! normal approximation `N(λ, λ)`, whose skewness error is below 3 %) plus Gaussian read
 //! noise `read_noise_e` → back to full-scale units, clipped to [0, 1] → optional sRGB
 //! encoding → 8- or 16-bit quantisation. Every draw comes from a ChaCha8 stream seeded
@@ -17,6 +19,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Poisson, StandardNormal};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Camera settings; `Default` is the toolkit's reference camera.
@@ -47,6 +50,11 @@ pub struct CameraConfig {
     /// light of neighbouring pixels mixes before the noise (0: a perfect lens; at
     /// most [`MAX_BLUR_PX`]).
     pub blur_px: f64,
+    /// The lens's lateral chromatic aberration, pixels: the red image shifted by this
+    /// along x and the blue one by minus this, before the noise (a uniform stand-in
+    /// for the radial shift that grows towards the field's edge; 0: none; at most
+    /// [`MAX_BLUR_PX`] either way).
+    pub chromatic_shift_px: f64,
 }
 
 /// The largest `noise_correlation_px` accepted.
@@ -70,6 +78,7 @@ impl Default for CameraConfig {
             noise_correlation_px: 0.0,
             pixel_samples: 1,
             blur_px: 0.0,
+            chromatic_shift_px: 0.0,
         }
     }
 }
@@ -114,6 +123,11 @@ impl CameraConfig {
             "blur_px",
             self.blur_px,
             (0.0..=MAX_BLUR_PX).contains(&self.blur_px),
+        )?;
+        check(
+            "chromatic_shift_px",
+            self.chromatic_shift_px,
+            self.chromatic_shift_px.abs() <= MAX_BLUR_PX,
         )?;
         if !(1..=MAX_PIXEL_SAMPLES).contains(&self.pixel_samples) {
             return Err(CameraError {
@@ -199,6 +213,26 @@ pub fn blur_light(clean: &mut [[f32; 3]], nx: usize, sigma_px: f64) {
     clean.copy_from_slice(&blurred);
 }
 
+/// The red channel of a noiseless frame (rows of `nx` pixels) moved by `shift_px`
+/// along x and the blue one by −`shift_px`, by linear interpolation, edges held: a
+/// lens's lateral chromatic aberration.
+pub fn shift_channels(clean: &mut [[f32; 3]], nx: usize, shift_px: f64) {
+    clean.par_chunks_mut(nx.max(1)).for_each(|row| {
+        let src: Vec<[f32; 3]> = row.to_vec();
+        let at = |ch: usize, x: f64| {
+            let x = x.clamp(0.0, (nx - 1) as f64);
+            let i = (x.floor() as usize).min(nx - 1);
+            let f = (x - i as f64) as f32;
+            let j = (i + 1).min(nx - 1);
+            src[i][ch] * (1.0 - f) + src[j][ch] * f
+        };
+        for (i, px) in row.iter_mut().enumerate() {
+            px[0] = at(0, i as f64 - shift_px);
+            px[2] = at(2, i as f64 + shift_px);
+        }
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -275,6 +309,20 @@ mod tests {
             (frame[15][0] - 0.8).abs() < 1e-3,
             "far from the edge: unchanged"
         );
+    }
+
+    #[test]
+    fn chromatic_aberration_moves_red_and_blue_apart() {
+        let nx = 10;
+        let mut row: Vec<[f32; 3]> = (0..nx).map(|i| [i as f32, i as f32, i as f32]).collect();
+        shift_channels(&mut row, nx, 0.25);
+        assert!(
+            (row[4][0] - 3.75).abs() < 1e-6,
+            "red moved right: {:?}",
+            row[4]
+        );
+        assert_eq!(row[4][1], 4.0, "green stays");
+        assert!((row[4][2] - 4.25).abs() < 1e-6, "blue moved left");
     }
 
     #[test]

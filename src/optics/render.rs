@@ -6,7 +6,8 @@
 //! blocked. A pixel sees its centre's ray, or integrates the light over its area as
 //! the mean of n × n samples' colours ([`Renderer::render_integrated`], the camera's
 //! `pixel_samples`). The camera model ([`crate::optics::camera`]) then applies
-//! exposure, vignetting, the lens's blur at the sensor (`blur_px`) and noise. Rows
+//! exposure, vignetting, the lens's blur and lateral chromatic aberration at the
+//! sensor (`blur_px`, `chromatic_shift_px`) and noise. Rows
 //! render in parallel; the result does not depend on the thread count.
 
 use crate::grid::Grid;
@@ -77,20 +78,20 @@ impl Renderer {
             theta_rad.nx().is_multiple_of(n) && theta_rad.ny().is_multiple_of(n),
             "a field sampled {n} × {n} per pixel has a multiple of {n} cells per side"
         );
-        let mut out = if cam.blur_px > 0.0 {
-            let mut clean = self.render_linear(theta_rad, n, seed, false);
-            let nx = clean.nx();
-            crate::optics::camera::blur_light(clean.data_mut(), nx, cam.blur_px);
+        let lens = cam.blur_px > 0.0 || cam.chromatic_shift_px != 0.0;
+        let mut out = if lens {
+            let clean = self.lens_linear(theta_rad, n, seed);
             self.add_noise(clean, seed)
         } else {
             self.render_linear(theta_rad, n, seed, cam.noise)
         };
         if cam.noise && cam.noise_correlation_px > 0.0 {
-            let mut clean = self.render_linear(theta_rad, n, seed, false);
+            let clean = if lens {
+                self.lens_linear(theta_rad, n, seed)
+            } else {
+                self.render_linear(theta_rad, n, seed, false)
+            };
             let nx = out.nx();
-            if cam.blur_px > 0.0 {
-                crate::optics::camera::blur_light(clean.data_mut(), nx, cam.blur_px);
-            }
             crate::optics::camera::correlate_noise(
                 clean.data(),
                 out.data_mut(),
@@ -104,6 +105,20 @@ impl Renderer {
                 .for_each(|px| *px = px.map(|v| linear_to_srgb(v as f64) as f32));
         }
         out
+    }
+
+    /// The noiseless linear frame through the lens's blur and chromatic aberration.
+    fn lens_linear(&self, theta_rad: &Grid<f64>, n: usize, seed: u64) -> Grid<[f32; 3]> {
+        let cam = &self.camera;
+        let mut clean = self.render_linear(theta_rad, n, seed, false);
+        let nx = clean.nx();
+        if cam.blur_px > 0.0 {
+            crate::optics::camera::blur_light(clean.data_mut(), nx, cam.blur_px);
+        }
+        if cam.chromatic_shift_px != 0.0 {
+            crate::optics::camera::shift_channels(clean.data_mut(), nx, cam.chromatic_shift_px);
+        }
+        clean
     }
 
     /// The camera's shot and read noise drawn on a noiseless full-scale frame, from

@@ -476,8 +476,8 @@ fn image_angles(
 }
 
 /// Reads the lens's blur ([`crate::reconstruct::blur`]) where the calibration records
-/// its colour locus; where it is significant, counts the pixels it mixes beyond
-/// reading as aliased and (`reblur`) keeps the image blurred once more.
+/// its colour locus, counts the pixels whose colour no angle gives as aliased, and
+/// where the blur is significant (`reblur`) keeps the image blurred once more.
 fn read_blur(
     a: &mut AngleInput,
     pixels: &Grid<[f32; 3]>,
@@ -491,13 +491,18 @@ fn read_blur(
     };
     let t = Instant::now();
     a.blur = blur::estimate(pixels, srgb, &a.theta_deg, fit.hue.origin_deg, locus);
-    if let Some(mut b) = a.blur.filter(|b| b.significant) {
-        let mixed = blur::mixed_pixels(pixels, srgb, &a.theta_deg, fit.hue.origin_deg, locus);
+    let blurred = a.blur.filter(|b| b.significant);
+    let origin = (fit.hue.origin_deg, blurred.is_some());
+    let mixed = blur::mixed_pixels(pixels, srgb, &a.theta_deg, origin, locus);
+    if let Some(b) = a.blur.as_mut() {
         b.mixed_px = mixed.len();
-        a.blur = Some(b);
+    }
+    if !mixed.is_empty() {
         a.aliased_px.extend(mixed);
         a.aliased_px.sort_unstable();
         a.aliased_px.dedup();
+    }
+    if let Some(b) = blurred {
         a.reblurred = reblur.then(|| Source::ImageData {
             name: format!("{} blurred by σ {:.2} px", a.input, b.sigma_px),
             pixels: std::sync::Arc::new(blur::reblurred(pixels, srgb, b.sigma_px)),

@@ -44,7 +44,11 @@
 //! longer alias (the blur smooths their hue steps) but read 17–31 % off: their
 //! pixels' colours mix angles a quarter turn of hue apart and lie far inside the
 //! locus ([`MIXED_DEFICIT_REL`]), and count as aliased pixels, so such a feature has
-//! no U either. The model is an isotropic Gaussian blur the same over the frame;
+//! no U either. On a sharp image too, pixels whose colour lies more than
+//! [`OFF_LOCUS_REL`] off the locus count as aliased (a lens's lateral chromatic
+//! aberration shifts the channels apart: 0.3 px put a 2.9° droplet's peak 6 % off,
+//! with a U; a shift of the channels is not estimated, so smaller rims can still read
+//! off). The model is an isotropic Gaussian blur the same over the frame;
 //! anything else that mixes neighbouring pixels' colours (chroma subsampling,
 //! demosaicing) reads as one too.
 
@@ -70,6 +74,14 @@ pub const BLUR_MIN_T: f64 = 3.0;
 /// aliased, the blur having smoothed their hue steps, and 17–31 % off) most pixels
 /// are 0.4–0.99 below.
 pub const MIXED_DEFICIT_REL: f64 = 0.4;
+
+/// Where the image reads sharp, a pixel whose saturation lies this share of the
+/// locus's off it (either side) mixes colours that no angle gives: sharp images stay
+/// within 0.04 of the locus, pixels integrating over their area within 0.09; a lens's
+/// lateral chromatic aberration of 0.3 px (red and blue shifted apart) put a 2.9°
+/// droplet's rim pixels 0.17–0.25 off, and its peak 6 % high (3.896 ± 0.022 µm for
+/// the true 3.663).
+pub const OFF_LOCUS_REL: f64 = 0.15;
 
 /// Tile side, pixels.
 const TILE_PX: usize = 32;
@@ -105,8 +117,9 @@ pub struct BlurEstimate {
     pub pixels: usize,
     /// Large enough for the heights' U to take it in ([`BLUR_MIN_VARIANCE_PX2`]).
     pub significant: bool,
-    /// Where significant: the sloped pixels whose colour mixes angles too far apart
-    /// ([`MIXED_DEFICIT_REL`]), which count as aliased.
+    /// The sloped pixels whose colour mixes angles too far apart ([`MIXED_DEFICIT_REL`]
+    /// where the blur is significant, [`OFF_LOCUS_REL`] elsewhere), which count as
+    /// aliased.
     pub mixed_px: usize,
 }
 
@@ -300,13 +313,15 @@ pub fn estimate(
     })
 }
 
-/// The sloped pixels (θ > 0) of `img` whose saturation lies more than
-/// [`MIXED_DEFICIT_REL`] of the locus's below it at their own hue, ascending.
+/// The sloped pixels (θ > 0) of `img` whose colour lies off the locus at their own
+/// hue, ascending: where `blurred`, those whose saturation lies more than
+/// [`MIXED_DEFICIT_REL`] of the locus's below it (a blur moves every colour inward),
+/// else those more than [`OFF_LOCUS_REL`] off it either side.
 pub fn mixed_pixels(
     img: &Grid<[f32; 3]>,
     srgb: bool,
     theta_deg: &Grid<f64>,
-    origin_deg: f64,
+    (origin_deg, blurred): (f64, bool),
     locus: &ColourLocus,
 ) -> Vec<usize> {
     img.data()
@@ -325,7 +340,12 @@ pub fn mixed_pixels(
             let (u, _, _) = locus.at_theta(t);
             let d = deficit(px, u, origin_deg, locus)?;
             let s_ref = (locus.saturation_at_u(u)).max(1e-3);
-            (d < -MIXED_DEFICIT_REL * s_ref).then_some(k)
+            let off = if blurred {
+                d < -MIXED_DEFICIT_REL * s_ref
+            } else {
+                d.abs() > OFF_LOCUS_REL * s_ref
+            };
+            off.then_some(k)
         })
         .collect()
 }

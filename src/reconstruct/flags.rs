@@ -75,10 +75,10 @@ fn aliased_counts(
         .filter(|(c, u)| **c < min && !**u)
         .for_each(|(c, _)| *c = 0);
     let px_um = a.theta_deg.pixel_um();
-    let (why, fix) = if a.blur.is_some_and(|b| b.significant && b.mixed_px > 0) {
+    let (why, fix) = if a.blur.is_some_and(|b| b.mixed_px > 0) {
         (
-            " or the lens's blur mixes its colours beyond reading",
-            "; focus the camera, or image it at a finer pixel size",
+            ", or its colours lie off the filter's colour locus: the lens's blur or chromatic aberration mixes them",
+            "; focus the camera, image the part near the field's centre, or at a finer pixel size",
         )
     } else {
         ("", "; image it at a finer pixel size")
