@@ -61,11 +61,22 @@ pub fn run() {
             locus,
         )
     });
+    let (t_off, off) = time_best(3, || {
+        oneshot_brdf::reconstruct::blur::mixed_pixels(
+            &img,
+            false,
+            &am.theta_deg,
+            (fit.hue.origin_deg, false),
+            locus,
+        )
+    });
     println!(
-        "  lens blur read (every image job, not in the totals): {:.0} ms, σ² {:.4} px² on {} pixels",
+        "  lens blur read (every image job, not in the totals): {:.0} ms, σ² {:.4} px² on {} pixels; colours off the locus {:.0} ms ({} pixels)",
         t_blur * 1e3,
         est.map_or(f64::NAN, |e| e.variance_px2),
-        est.map_or(0, |e| e.pixels)
+        est.map_or(0, |e| e.pixels),
+        t_off * 1e3,
+        off.len()
     );
     let mut first = None;
     for name in [oneshot_brdf::solver::IMAGE_SOLVER, "fmm2dc2"] {
