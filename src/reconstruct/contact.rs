@@ -25,6 +25,13 @@ use crate::solver::contact::{ContactLine, Rim};
 /// that slope), which [`crate::reconstruct::feet`] corrects instead.
 pub const LINE_OVER_FLAT: f64 = 3.0;
 
+/// The inclination α (degrees) from which a rim is steep: [`LINE_OVER_FLAT`] times
+/// the dead zone's α, for a dead zone of θ `dead_zone_theta_deg`. A feature whose
+/// contact angle reaches it starts its heights at its rim pixels.
+pub fn steep_rim_deg(dead_zone_theta_deg: f64) -> f64 {
+    LINE_OVER_FLAT * dead_zone_theta_deg / 2.0
+}
+
 /// How a feature's contact angle was measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]

@@ -43,7 +43,7 @@ pub(crate) fn feature_uncertainty(
     // A steep rim with no line fitted (cut, touching, not star-shaped) starts its
     // heights at its pixels, which lie anywhere within a pixel's half-diagonal of the
     // edge for a pixel response that is not known.
-    let steep_deg = crate::reconstruct::contact::LINE_OVER_FLAT * b.dead_zone_theta_deg / 2.0;
+    let steep_deg = crate::reconstruct::contact::steep_rim_deg(b.dead_zone_theta_deg);
     for f in features.iter() {
         let tan_rim = f.contact_angle_deg.to_radians().tan();
         if let Some(line) = &f.contact_line {

@@ -564,7 +564,7 @@ impl ReconstructJob {
         let Some(b) = a.blur.filter(|b| b.significant) else {
             return Vec::new();
         };
-        let steep_deg = crate::reconstruct::contact::LINE_OVER_FLAT * a.dead_zone_deg() / 2.0;
+        let steep_deg = crate::reconstruct::contact::steep_rim_deg(a.dead_zone_deg());
         let rims: Vec<usize> = r
             .features
             .iter()
