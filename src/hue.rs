@@ -98,6 +98,12 @@ pub fn srgb_to_linear(v: f64) -> f64 {
     <palette::encoding::Srgb as palette::encoding::IntoLinear<f64, f64>>::into_linear(v)
 }
 
+/// A whole sRGB-encoded frame (channels 0–1) decoded to linear light, channel by
+/// channel ([`srgb_to_linear`]), rows in parallel.
+pub fn decoded(img: &crate::grid::Grid<[f32; 3]>) -> crate::grid::Grid<[f32; 3]> {
+    img.map_par(|p| p.map(|v| srgb_to_linear(v as f64) as f32))
+}
+
 /// Encodes one linear channel (0–1) with the sRGB transfer curve (palette's).
 pub fn linear_to_srgb(v: f64) -> f64 {
     <palette::encoding::Srgb as palette::encoding::FromLinear<f64, f64>>::from_linear(v)

@@ -53,18 +53,11 @@ pub fn run() {
         .as_ref()
         .expect("the shipped fit records its locus");
     let (t_blur, est) = time_best(3, || {
-        oneshot_brdf::reconstruct::blur::estimate(
-            &img,
-            false,
-            &am.theta_deg,
-            fit.hue.origin_deg,
-            locus,
-        )
+        oneshot_brdf::reconstruct::blur::estimate(&img, &am.theta_deg, fit.hue.origin_deg, locus)
     });
     let (t_off, off) = time_best(3, || {
         oneshot_brdf::reconstruct::blur::mixed_pixels(
             &img,
-            false,
             &am.theta_deg,
             (fit.hue.origin_deg, false),
             locus,

@@ -14,7 +14,6 @@
 //! Frames are returned as linear full-scale RGB ([`crate::hue`]'s input).
 
 use crate::grid::Grid;
-use crate::hue::srgb_to_linear;
 use crate::io::image::{ImageIoError, read_rgb};
 use crate::optics::camera::CameraConfig;
 use crate::optics::render::Renderer;
@@ -140,7 +139,7 @@ impl FrameSource for SimCamera {
             .renderer
             .render(&field, self.seed ^ key.wrapping_mul(0xA24B_AED4_963E_E407));
         if self.camera.srgb {
-            img = img.map_par(|p| p.map(|v| srgb_to_linear(v as f64) as f32));
+            img = crate::hue::decoded(&img);
         }
         Ok(img)
     }
@@ -233,11 +232,7 @@ pub fn load_frame(
             }
         }
     }
-    Ok(if srgb {
-        img.map_par(|p| p.map(|v| srgb_to_linear(v as f64) as f32))
-    } else {
-        img
-    })
+    Ok(if srgb { crate::hue::decoded(&img) } else { img })
 }
 
 impl FrameSource for CommandCamera {

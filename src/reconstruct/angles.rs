@@ -490,10 +490,13 @@ fn read_blur(
         return;
     };
     let t = Instant::now();
-    a.blur = blur::estimate(pixels, srgb, &a.theta_deg, fit.hue.origin_deg, locus);
+    // Every reading below is of linear light: an sRGB frame is decoded once.
+    let decoded = srgb.then(|| crate::hue::decoded(pixels));
+    let pixels = decoded.as_ref().unwrap_or(pixels);
+    a.blur = blur::estimate(pixels, &a.theta_deg, fit.hue.origin_deg, locus);
     let blurred = a.blur.filter(|b| b.significant);
     let origin = (fit.hue.origin_deg, blurred.is_some());
-    let mixed = blur::mixed_pixels(pixels, srgb, &a.theta_deg, origin, locus);
+    let mixed = blur::mixed_pixels(pixels, &a.theta_deg, origin, locus);
     if let Some(b) = a.blur.as_mut() {
         b.mixed_px = mixed.len();
     }
@@ -505,7 +508,7 @@ fn read_blur(
     if let Some(b) = blurred {
         a.reblurred = reblur.then(|| Source::ImageData {
             name: format!("{} blurred by σ {:.2} px", a.input, b.sigma_px),
-            pixels: std::sync::Arc::new(blur::reblurred(pixels, srgb, b.sigma_px)),
+            pixels: std::sync::Arc::new(blur::reblurred(pixels, b.sigma_px)),
             calibration: std::sync::Arc::new(fit.clone()),
             srgb: false,
         });

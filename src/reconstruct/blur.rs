@@ -54,7 +54,7 @@
 
 use crate::calib::locus::ColourLocus;
 use crate::grid::{Grid, convolve_separable, gaussian_kernel};
-use crate::hue::{hue_fast, srgb_to_linear};
+use crate::hue::hue_fast;
 use palette::{FromColor, Hsv, Srgb};
 use rayon::prelude::*;
 
@@ -236,7 +236,6 @@ fn tiles(theta_deg: &Grid<f64>) -> Vec<(usize, usize)> {
 /// One tile's deficits.
 fn tile_deficits(
     img: &Grid<[f32; 3]>,
-    srgb: bool,
     theta_deg: &Grid<f64>,
     (x0, y0): (usize, usize),
     origin_deg: f64,
@@ -267,12 +266,8 @@ fn tile_deficits(
             }
             let k = (ry + j) * nx + rx + i;
             let (u, _, _) = locus.at_theta(theta_deg.data()[k]);
-            let mut px = img.data()[k];
-            if srgb {
-                px = px.map(|v| srgb_to_linear(v as f64) as f32);
-            }
             let x = deficit(blurred[j * w + i], u, origin_deg, locus);
-            let y = deficit(px, u, origin_deg, locus);
+            let y = deficit(img.data()[k], u, origin_deg, locus);
             match (x, y) {
                 (Some(x), Some(y)) if x <= -MODEL_DEFICIT_MIN => {
                     out.model += x;
@@ -287,19 +282,18 @@ fn tile_deficits(
     out
 }
 
-/// The lens's blur read from image `img` (channels 0–1, sRGB-encoded when `srgb`)
-/// and its θ field (degrees, NaN where invalid) through the calibration's hue origin
+/// The lens's blur read from image `img` (linear channels 0–1: [`crate::hue::decoded`]
+/// for an sRGB-encoded one) and its θ field (degrees, NaN where invalid) through the calibration's hue origin
 /// and colour locus; None where too few sloped pixels are in the frame to read it.
 pub fn estimate(
     img: &Grid<[f32; 3]>,
-    srgb: bool,
     theta_deg: &Grid<f64>,
     origin_deg: f64,
     locus: &ColourLocus,
 ) -> Option<BlurEstimate> {
     let read: Vec<TileDeficits> = tiles(theta_deg)
         .into_par_iter()
-        .map(|t| tile_deficits(img, srgb, theta_deg, t, origin_deg, locus))
+        .map(|t| tile_deficits(img, theta_deg, t, origin_deg, locus))
         .collect();
     let (variance, se, n) = variance(&read)?;
     Some(BlurEstimate {
@@ -313,13 +307,12 @@ pub fn estimate(
     })
 }
 
-/// The sloped pixels (θ > 0) of `img` whose colour lies off the locus at their own
-/// hue, ascending: where `blurred`, those whose saturation lies more than
+/// The sloped pixels (θ > 0) of `img` (linear) whose colour lies off the locus at
+/// their own hue, ascending: where `blurred`, those whose saturation lies more than
 /// [`MIXED_DEFICIT_REL`] of the locus's below it (a blur moves every colour inward),
 /// else those more than [`OFF_LOCUS_REL`] off it either side.
 pub fn mixed_pixels(
     img: &Grid<[f32; 3]>,
-    srgb: bool,
     theta_deg: &Grid<f64>,
     (origin_deg, blurred): (f64, bool),
     locus: &ColourLocus,
@@ -332,13 +325,8 @@ pub fn mixed_pixels(
             if t.is_nan() || t <= 0.0 {
                 return None;
             }
-            let px = if srgb {
-                px.map(|v| srgb_to_linear(v as f64) as f32)
-            } else {
-                *px
-            };
             let (u, _, _) = locus.at_theta(t);
-            let d = deficit(px, u, origin_deg, locus)?;
+            let d = deficit(*px, u, origin_deg, locus)?;
             let s_ref = (locus.saturation_at_u(u)).max(1e-3);
             let off = if blurred {
                 d < -MIXED_DEFICIT_REL * s_ref
@@ -350,18 +338,9 @@ pub fn mixed_pixels(
         .collect()
 }
 
-/// `img` blurred once more by a Gaussian of σ `sigma_px`, in linear light (the result
-/// is linear whether or not `img` was sRGB-encoded).
-pub fn reblurred(img: &Grid<[f32; 3]>, srgb: bool, sigma_px: f64) -> Grid<[f32; 3]> {
-    let lin: Vec<[f32; 3]> = if srgb {
-        img.data()
-            .par_iter()
-            .map(|p| p.map(|v| srgb_to_linear(v as f64) as f32))
-            .collect()
-    } else {
-        img.data().to_vec()
-    };
-    let out = convolve_separable(&lin, img.nx(), &gaussian_kernel(sigma_px));
+/// `img` (linear) blurred once more by a Gaussian of σ `sigma_px`.
+pub fn reblurred(img: &Grid<[f32; 3]>, sigma_px: f64) -> Grid<[f32; 3]> {
+    let out = convolve_separable(img.data(), img.nx(), &gaussian_kernel(sigma_px));
     Grid::from_vec(img.nx(), img.ny(), img.pixel_um(), out).expect("same size")
 }
 
@@ -426,13 +405,13 @@ mod tests {
         let locus = circle();
         let theta = cone(200);
         let sharp = theta.map_par(|t| locus_colour(*t, 30.0, &locus));
-        let est = estimate(&sharp, false, &theta, 30.0, &locus).unwrap();
+        let est = estimate(&sharp, &theta, 30.0, &locus).unwrap();
         assert!(est.variance_px2.abs() < 0.01, "{est:?}");
         assert!(!est.significant);
         for sigma in [0.6, 1.0] {
-            let blurred = reblurred(&sharp, false, sigma);
+            let blurred = reblurred(&sharp, sigma);
             // The θ field the blurred image reads is the blurred θ, near enough.
-            let est = estimate(&blurred, false, &theta, 30.0, &locus).unwrap();
+            let est = estimate(&blurred, &theta, 30.0, &locus).unwrap();
             assert!(
                 (est.sigma_px / sigma - 1.0).abs() < 0.15,
                 "σ {sigma}: {est:?}"
@@ -446,7 +425,7 @@ mod tests {
         let locus = circle();
         let theta = Grid::filled(100, 100, 4.7, 0.0);
         let img = theta.map_par(|t| locus_colour(*t, 30.0, &locus));
-        assert!(estimate(&img, false, &theta, 30.0, &locus).is_none());
+        assert!(estimate(&img, &theta, 30.0, &locus).is_none());
         let h = Grid::from_vec(3, 1, 1.0, vec![1.0, 2.0, f64::NAN]).unwrap();
         let h2 = Grid::from_vec(3, 1, 1.0, vec![1.5, f64::NAN, 1.0]).unwrap();
         let mut u = Grid::from_vec(3, 1, 1.0, vec![0.1, 0.1, 0.1]).unwrap();

@@ -13,7 +13,6 @@
 
 use crate::calib::source::{CaptureError, FrameSource};
 use crate::grid::Grid;
-use crate::hue::srgb_to_linear;
 use crate::optics::camera::CameraConfig;
 use crate::optics::render::Renderer;
 
@@ -89,7 +88,7 @@ impl FrameSource for PlateCamera {
             .renderer
             .render(&field, self.seed ^ key.wrapping_mul(0xA24B_AED4_963E_E407));
         if self.camera.srgb {
-            img = img.map_par(|p| p.map(|v| srgb_to_linear(v as f64) as f32));
+            img = crate::hue::decoded(&img);
         }
         Ok(img)
     }
